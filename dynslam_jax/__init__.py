@@ -1,0 +1,41 @@
+"""dynslam-jax: moving-object beams in laser scans by the landscape theory of aggregation.
+
+Public API (stable):
+
+* :func:`read_log` -- a log file (picked by extension) to a :class:`LaserLog`.
+* :func:`classify` -- (n_scans, n_beams) int8 labels: 0 static, 1 dynamic, -1 no return.
+* :func:`classify_log` -- the same with per-window solver figures (:class:`Classification`).
+* :func:`solve` -- minimise the aggregation energy of any propensity matrix and sizes.
+* :data:`SOLVERS` -- the names ``solve(method=...)`` and ``dynslam classify --solver`` accept.
+* :class:`Params` -- every parameter, with documented defaults and units.
+"""
+
+from .config import DEFAULT_PARAMS, NumericParams, Params
+from .errors import ConfigError, DynslamError, InputError, LogFormatError
+from .io import read_labels, read_log, write_labels, write_text_log
+from .log import LaserLog
+from .pipeline import Classification, classify, classify_log
+from .solvers import SOLVERS, SolveResult, solve
+
+__all__ = [
+    "Classification",
+    "ConfigError",
+    "DEFAULT_PARAMS",
+    "DynslamError",
+    "InputError",
+    "LaserLog",
+    "LogFormatError",
+    "NumericParams",
+    "Params",
+    "SOLVERS",
+    "SolveResult",
+    "classify",
+    "classify_log",
+    "read_labels",
+    "read_log",
+    "solve",
+    "write_labels",
+    "write_text_log",
+]
+
+__version__ = "0.1.0"

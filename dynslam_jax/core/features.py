@@ -1,0 +1,111 @@
+"""Players, displacements, sizes and propensities of one window (pure jnp; vmap for batches).
+
+For the reference scan k and companions k+a, a = 1..t (the paper's Section 3.2, Defs. 1-3):
+
+* each valid beam endpoint l_i^k of scan k is associated with its nearest valid endpoint of
+  scan k+a, both in scan k's frame by odometry; a match farther than the gate is no match;
+* a *player* is a valid beam of scan k matched in every companion scan (the others are not
+  players; ``Params.unmatched`` decides their label);
+* d_i^a = ||l_i^k - l_i^(k+a)|| / delta_a, delta_a = delta0 + delta_per_m * (distance travelled);
+* size s_i = 1 / max(sigma_i, sigma_min), sigma_i the standard deviation of d_i^a over a;
+* propensity p_ij = 1 - (1/t) sum_a |d_i^a - d_j^a|.
+
+Non-players have d = 0, s = 0 and p = 0 with everyone, so nothing downstream divides by zero.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from ..config import NumericParams
+
+__all__ = ["WindowFeatures", "endpoints", "associate", "propensity", "window_features"]
+
+
+class WindowFeatures(NamedTuple):
+    player: jnp.ndarray  # (n,) bool
+    d: jnp.ndarray  # (t, n) normalised displacements (0 for non-players)
+    mean_d: jnp.ndarray  # (n,) mean over the window of d (0 for non-players)
+    sizes: jnp.ndarray  # (n,) 1/sigma, guarded (0 for non-players)
+    propensity: jnp.ndarray  # (n, n) p_ij (0 where i or j is not a player)
+
+
+def endpoints(ranges_m: jnp.ndarray, angles_rad: jnp.ndarray, pose: jnp.ndarray) -> jnp.ndarray:
+    """(..., n, 2) endpoints of ranges (..., n) at beam angles (n,) seen from pose (..., 3)."""
+    ang = angles_rad + pose[..., 2:3]
+    return jnp.stack(
+        [pose[..., 0:1] + ranges_m * jnp.cos(ang), pose[..., 1:2] + ranges_m * jnp.sin(ang)],
+        axis=-1,
+    )
+
+
+def associate(q: jnp.ndarray, p: jnp.ndarray, p_valid: jnp.ndarray) -> jnp.ndarray:
+    """Distance from each point q (n, 2) to its nearest valid point of each scan p (t, m, 2).
+
+    Returns (t, n) metres; +inf where a scan has no valid point.
+    """
+    # A running minimum over the candidates m keeps the minor axis (n) contiguous, which XLA
+    # vectorises; a (t, n, m) array reduced over its minor axis is ~7x slower on CPU.
+    px = jnp.where(p_valid, p[..., 0], jnp.inf).T  # (m, t); invalid points are at infinity
+    py = p[..., 1].T
+
+    def nearer(best, xy):
+        x, y = xy  # (t,)
+        dx = q[None, :, 0] - x[:, None]
+        dy = q[None, :, 1] - y[:, None]
+        return jnp.minimum(best, dx * dx + dy * dy), None
+
+    init = jnp.full((p.shape[0], q.shape[0]), jnp.inf, q.dtype)
+    best, _ = jax.lax.scan(nearer, init, (px, py), unroll=8)
+    return jnp.sqrt(best)
+
+
+def propensity(d: jnp.ndarray) -> jnp.ndarray:
+    """p_ij = 1 - (1/t) sum_a |d_i^a - d_j^a| for displacements d (t, n): (n, n)."""
+    # An unrolled sum over a (t is static and small) fuses into one pass over (n, n); a
+    # (t, n, n) array reduced over t is ~10x slower on CPU.
+    acc = jnp.zeros((d.shape[1], d.shape[1]), d.dtype)
+    for a in range(d.shape[0]):
+        acc = acc + jnp.abs(d[a][:, None] - d[a][None, :])
+    return 1.0 - acc / d.shape[0]
+
+
+def window_features(
+    ranges_ref: jnp.ndarray,
+    valid_ref: jnp.ndarray,
+    ranges_nbr: jnp.ndarray,
+    valid_nbr: jnp.ndarray,
+    rel_pose: jnp.ndarray,
+    travelled_m: jnp.ndarray,
+    angles_rad: jnp.ndarray,
+    num: NumericParams,
+) -> WindowFeatures:
+    """Features of one window.
+
+    Args:
+      ranges_ref, valid_ref: (n,) the reference scan (metres, validity).
+      ranges_nbr, valid_nbr: (t, n) the companion scans.
+      rel_pose: (t, 3) companion poses in the reference frame (dx_m, dy_m, dtheta_rad).
+      travelled_m: (t,) distance travelled between the reference and each companion, metres.
+      angles_rad: (n,) beam angles in the laser frame.
+      num: numeric parameters (scalars).
+    """
+    zero = jnp.zeros((3,), ranges_ref.dtype)
+    q = endpoints(ranges_ref, angles_rad, zero)  # (n, 2)
+    p = endpoints(ranges_nbr, angles_rad, rel_pose)  # (t, n, 2)
+    dist = associate(q, p, valid_nbr)  # (t, n)
+    player = valid_ref & jnp.all(dist <= num.gate_radius_m, axis=0)
+
+    delta = num.delta0_m + num.delta_per_m * travelled_m  # (t,)
+    d = jnp.where(player[None, :], dist / delta[:, None], 0.0)
+    mean_d = jnp.mean(d, axis=0)
+    sigma = jnp.sqrt(jnp.mean((d - mean_d[None, :]) ** 2, axis=0))
+    sizes = jnp.where(player, 1.0 / jnp.maximum(sigma, num.sigma_min), 0.0)
+
+    prop = propensity(d)
+    pair = player[:, None] & player[None, :]
+    prop = jnp.where(pair, prop, 0.0)
+    return WindowFeatures(player=player, d=d, mean_d=mean_d, sizes=sizes, propensity=prop)

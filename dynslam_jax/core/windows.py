@@ -1,0 +1,109 @@
+"""Which scans form each window, and their poses relative to the reference scan (numpy).
+
+Relative poses are computed here in float64 so that float32 inside the compiled program only
+ever sees coordinates of the size of the sensor's range, not of the odometry frame.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from ..errors import InputError
+from ..log import LaserLog
+
+__all__ = ["WindowBatch", "window_indices", "relative_poses", "path_length", "gather_windows"]
+
+
+def window_indices(n_scans: int, window: int) -> tuple[np.ndarray, np.ndarray]:
+    """Reference scan and its ``window`` companion scans, for every scan of a log.
+
+    Scan ``k`` is compared with ``k+1 .. k+t`` when those exist; each of the last ``t`` scans is
+    compared with the other scans of the log's last ``t+1`` (a backward window), so every scan
+    is a reference exactly once and every window has exactly ``t`` companions.
+
+    Returns:
+      ref: (n_scans,) int64, ``arange(n_scans)``.
+      nbr: (n_scans, window) int64 companion scan indices.
+
+    Raises:
+      InputError: if the log has fewer than ``window + 1`` scans.
+    """
+    if n_scans < window + 1:
+        raise InputError(
+            f"a window of {window} scans needs at least {window + 1} scans, the log has {n_scans}"
+        )
+    ref = np.arange(n_scans)
+    offsets = np.arange(1, window + 1)
+    nbr = ref[:, None] + offsets[None, :]
+    tail = ref > n_scans - 1 - window
+    last = np.arange(n_scans - 1 - window, n_scans)
+    for k in np.flatnonzero(tail):
+        nbr[k] = last[last != k]
+    return ref, nbr
+
+
+def path_length(poses: np.ndarray) -> np.ndarray:
+    """(n_scans,) float64 cumulative distance travelled along the poses' positions, metres."""
+    steps = np.linalg.norm(np.diff(poses[:, :2], axis=0), axis=1)
+    return np.concatenate([[0.0], np.cumsum(steps)])
+
+
+def relative_poses(poses: np.ndarray, ref: np.ndarray, nbr: np.ndarray) -> np.ndarray:
+    """Pose of each companion scan in its reference scan's frame.
+
+    Args:
+      poses: (n_scans, 3) float64 (x_m, y_m, theta_rad).
+      ref: (W,) reference indices; nbr: (W, t) companion indices.
+
+    Returns:
+      (W, t, 3) float64 (dx_m, dy_m, dtheta_rad), dtheta wrapped to (-pi, pi].
+    """
+    p_ref = poses[ref][:, None, :]
+    p_nbr = poses[nbr]
+    dxy = p_nbr[..., :2] - p_ref[..., :2]
+    c, s = np.cos(p_ref[..., 2]), np.sin(p_ref[..., 2])
+    dx = c * dxy[..., 0] + s * dxy[..., 1]
+    dy = -s * dxy[..., 0] + c * dxy[..., 1]
+    dth = np.angle(np.exp(1j * (p_nbr[..., 2] - p_ref[..., 2])))
+    return np.stack([dx, dy, dth], axis=-1)
+
+
+class WindowBatch(NamedTuple):
+    """A batch of C windows of t companion scans and B beams, ready for the compiled program."""
+
+    ranges_ref: np.ndarray  # (C, B) float32 metres
+    valid_ref: np.ndarray  # (C, B) bool
+    ranges_nbr: np.ndarray  # (C, t, B) float32 metres
+    valid_nbr: np.ndarray  # (C, t, B) bool
+    rel_pose: np.ndarray  # (C, t, 3) float32 (dx_m, dy_m, dtheta_rad) in the reference frame
+    travelled_m: np.ndarray  # (C, t) float32 distance travelled between reference and companion
+
+
+def gather_windows(
+    log: LaserLog, ref: np.ndarray, nbr: np.ndarray, *, pad_to: int | None = None
+) -> WindowBatch:
+    """Gather the arrays of windows ``ref``/``nbr``, padded with empty windows to ``pad_to``.
+
+    Padding windows have no valid beam, so they have no players and label nothing.
+    """
+    cum = path_length(log.laser_poses)
+    rel = relative_poses(log.laser_poses, ref, nbr)
+    batch = WindowBatch(
+        ranges_ref=log.ranges_m[ref],
+        valid_ref=log.valid[ref],
+        ranges_nbr=log.ranges_m[nbr],
+        valid_nbr=log.valid[nbr],
+        rel_pose=rel.astype(np.float32),
+        travelled_m=np.abs(cum[nbr] - cum[ref][:, None]).astype(np.float32),
+    )
+    n = len(ref)
+    if pad_to is not None and pad_to > n:
+        extra = pad_to - n
+
+        def pad(a: np.ndarray) -> np.ndarray:
+            return np.concatenate([a, np.zeros((extra,) + a.shape[1:], a.dtype)])
+
+        batch = WindowBatch(*(pad(a) for a in batch))
+    return batch

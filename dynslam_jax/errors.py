@@ -1,0 +1,36 @@
+"""The project's error types.
+
+Every failure a user can cause (a bad file, a bad parameter, a log too short for the
+requested window) raises a subclass of :class:`DynslamError`. Its message is one line that
+names the file (and line, where there is one) and says what was expected; the CLI prints it
+as it is and exits non-zero. Anything else escaping the library is a bug.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = ["DynslamError", "LogFormatError", "ConfigError", "InputError"]
+
+
+class DynslamError(Exception):
+    """Base class of every error the library raises on purpose."""
+
+
+class LogFormatError(DynslamError):
+    """A log file could not be read: it names the file, the line (1-based) and the problem."""
+
+    def __init__(self, path: str | Path, message: str, line: int | None = None):
+        self.path = str(path)
+        self.line = line
+        self.problem = message
+        where = f"{self.path}:{line}" if line is not None else self.path
+        super().__init__(f"{where}: {message}")
+
+
+class ConfigError(DynslamError):
+    """A parameter value or a configuration file is not acceptable."""
+
+
+class InputError(DynslamError):
+    """Inputs that are well-formed but cannot be processed (e.g. a log too short)."""
