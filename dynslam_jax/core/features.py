@@ -22,7 +22,7 @@ import jax.numpy as jnp
 
 from ..config import NumericParams
 
-__all__ = ["WindowFeatures", "endpoints", "associate", "propensity", "window_features"]
+__all__ = ["WindowFeatures", "endpoints", "associate", "propensity", "window_features", "point_features"]
 
 
 class WindowFeatures(NamedTuple):
@@ -43,23 +43,23 @@ def endpoints(ranges_m: jnp.ndarray, angles_rad: jnp.ndarray, pose: jnp.ndarray)
 
 
 def associate(q: jnp.ndarray, p: jnp.ndarray, p_valid: jnp.ndarray) -> jnp.ndarray:
-    """Distance from each point q (n, 2) to its nearest valid point of each scan p (t, m, 2).
+    """Distance from each point q (n, D) to its nearest valid point of each scan p (t, m, D).
 
     Returns (t, n) metres; +inf where a scan has no valid point.
     """
     # A running minimum over the candidates m keeps the minor axis (n) contiguous, which XLA
     # vectorises; a (t, n, m) array reduced over its minor axis is ~7x slower on CPU.
-    px = jnp.where(p_valid, p[..., 0], jnp.inf).T  # (m, t); invalid points are at infinity
-    py = p[..., 1].T
+    dim = q.shape[-1]
+    cand = jnp.moveaxis(p, 1, 0)  # (m, t, D)
+    cand = jnp.where(p_valid.T[..., None], cand, jnp.inf)  # invalid points are at infinity
+    qs = [q[:, k] for k in range(dim)]
 
-    def nearer(best, xy):
-        x, y = xy  # (t,)
-        dx = q[None, :, 0] - x[:, None]
-        dy = q[None, :, 1] - y[:, None]
-        return jnp.minimum(best, dx * dx + dy * dy), None
+    def nearer(best, c):  # c: (t, D), one candidate per companion scan
+        dist2 = sum((qs[k][None, :] - c[:, k : k + 1]) ** 2 for k in range(dim))
+        return jnp.minimum(best, dist2), None
 
     init = jnp.full((p.shape[0], q.shape[0]), jnp.inf, q.dtype)
-    best, _ = jax.lax.scan(nearer, init, (px, py), unroll=8)
+    best, _ = jax.lax.scan(nearer, init, cand, unroll=8)
     return jnp.sqrt(best)
 
 
@@ -83,7 +83,7 @@ def window_features(
     angles_rad: jnp.ndarray,
     num: NumericParams,
 ) -> WindowFeatures:
-    """Features of one window.
+    """Features of one window of 2D scans.
 
     Args:
       ranges_ref, valid_ref: (n,) the reference scan (metres, validity).
@@ -96,8 +96,27 @@ def window_features(
     zero = jnp.zeros((3,), ranges_ref.dtype)
     q = endpoints(ranges_ref, angles_rad, zero)  # (n, 2)
     p = endpoints(ranges_nbr, angles_rad, rel_pose)  # (t, n, 2)
-    dist = associate(q, p, valid_nbr)  # (t, n)
-    player = valid_ref & jnp.all(dist <= num.gate_radius_m, axis=0)
+    return point_features(q, valid_ref, p, valid_nbr, travelled_m, num)
+
+
+def point_features(
+    q: jnp.ndarray,
+    q_valid: jnp.ndarray,
+    p: jnp.ndarray,
+    p_valid: jnp.ndarray,
+    travelled_m: jnp.ndarray,
+    num: NumericParams,
+) -> WindowFeatures:
+    """Features of one window given its points, in 2D or 3D, all in the reference frame.
+
+    Args:
+      q: (n, D) reference points, metres; q_valid (n,) bool.
+      p: (t, m, D) companion points in the reference frame; p_valid (t, m) bool.
+      travelled_m: (t,) distance travelled between the reference and each companion, metres.
+      num: numeric parameters (scalars).
+    """
+    dist = associate(q, p, p_valid)  # (t, n)
+    player = q_valid & jnp.all(dist <= num.gate_radius_m, axis=0)
 
     delta = num.delta0_m + num.delta_per_m * travelled_m  # (t,)
     d = jnp.where(player[None, :], dist / delta[:, None], 0.0)
