@@ -35,7 +35,7 @@ class WindowFeatures(NamedTuple):
 
 def endpoints(ranges_m: jnp.ndarray, angles_rad: jnp.ndarray, pose: jnp.ndarray) -> jnp.ndarray:
     """(..., n, 2) endpoints of ranges (..., n) at beam angles (n,) seen from pose (..., 3)."""
-    ang = angles_rad + pose[..., 2:3]
+    ang = angles_rad.reshape((1,) * (pose.ndim - 1) + angles_rad.shape) + pose[..., 2:3]
     return jnp.stack(
         [pose[..., 0:1] + ranges_m * jnp.cos(ang), pose[..., 1:2] + ranges_m * jnp.sin(ang)],
         axis=-1,

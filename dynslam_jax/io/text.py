@@ -169,6 +169,6 @@ def write_text_log(log: LaserLog, path: str | Path, *, no_return_cm: float = 818
     with atomic_path(path) as tmp:
         with open(tmp, "w") as fh:
             for k in range(log.n_scans):
-                pose = " ".join(f"{v:.6f}" for v in poses[k])
+                pose = " ".join(f"{v:.9f}" for v in poses[k])
                 rng = " ".join(f"{v:.4f}" for v in ranges_cm[k])
                 fh.write(f"L {pose} {pose} {rng} {log.stamps[k]:.6f}\n")

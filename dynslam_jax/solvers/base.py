@@ -52,9 +52,9 @@ def finish(J, mask, sizes, x, iterations, status) -> SolveResult:
     x = jnp.where(mask, x, 0).astype(jnp.int8)
     in1 = mask & (x == 1)
     in0 = mask & (x == 0)
-    n1, n0 = jnp.sum(in1), jnp.sum(in0)
-    mean1 = jnp.where(n1 > 0, jnp.sum(jnp.where(in1, sizes, 0.0)) / jnp.maximum(n1, 1), -jnp.inf)
-    mean0 = jnp.where(n0 > 0, jnp.sum(jnp.where(in0, sizes, 0.0)) / jnp.maximum(n0, 1), -jnp.inf)
+    n1, n0 = jnp.sum(in1, dtype=sizes.dtype), jnp.sum(in0, dtype=sizes.dtype)
+    mean1 = jnp.where(n1 > 0, jnp.sum(jnp.where(in1, sizes, 0.0)) / jnp.maximum(n1, 1.0), -jnp.inf)
+    mean0 = jnp.where(n0 > 0, jnp.sum(jnp.where(in0, sizes, 0.0)) / jnp.maximum(n0, 1.0), -jnp.inf)
     swap = mean1 > mean0
     x = jnp.where(swap & mask, 1 - x, x).astype(jnp.int8)
     return SolveResult(
