@@ -55,6 +55,30 @@ class Params:
     gate_radius_m: float = _field(
         1.0, "nearest neighbours farther than this are no match", static=False
     )
+    association: str = _field(
+        "nearest",
+        "'nearest': the paper's nearest endpoint in the companion scan; 'projective': "
+        "point-to-line distance to the companion beams around the point's bearing, with "
+        "visibility (field of view, occlusion) and saturation at the gate",
+        static=True,
+        choices=("nearest", "projective"),
+    )
+    search_beams: int = _field(
+        3, "projective: companion beams examined on either side of the bearing", static=True
+    )
+    edge_max_m: float = _field(
+        1.0, "projective: longest edge between consecutive endpoints taken as one surface", static=False
+    )
+    occlusion_margin_m: float = _field(
+        0.3, "projective: a return this much in front of a point hides it", static=False
+    )
+    align_iterations: int = _field(
+        0, "projective: Gauss-Newton steps of robust point-to-line ICP correcting each "
+        "companion's odometry before measuring (0: odometry as it is)", static=True
+    )
+    align_kernel_m: float = _field(
+        0.1, "alignment: scale of the Geman-McClure kernel on point-to-line residuals", static=False
+    )
     unmatched: str = _field(
         "dynamic",
         "label of a valid beam that is not a player (no match in some scan of its window); "
@@ -68,6 +92,9 @@ class Params:
     )
     delta_per_m: float = _field(
         0.01, "growth of delta per metre travelled between the two scans (m/m)", static=False
+    )
+    delta_per_range: float = _field(
+        0.0, "projective: growth of delta per metre of the point's range (m/m)", static=False
     )
     sigma_min: float = _field(
         1e-3,
@@ -89,6 +116,16 @@ class Params:
     )
     solver: str = _field(
         "icm", "energy minimiser, one of dynslam_jax.SOLVERS", static=True
+    )
+    static_group: str = _field(
+        "size",
+        "which of the two groups is static: 'size', the larger mean size (the report), or "
+        "'displacement', the smaller mean normalised displacement",
+        static=True,
+        choices=("size", "displacement"),
+    )
+    min_observed: float = _field(
+        1.0, "projective: companions that must observe a beam for it to be a player", static=False
     )
     max_sweeps: int = _field(
         10, "bound on the sweeps of single-flip descent", static=True
@@ -112,6 +149,13 @@ class Params:
             "delta0_m": np.isfinite(self.delta0_m) and self.delta0_m > 0,
             "delta_per_m": np.isfinite(self.delta_per_m) and self.delta_per_m >= 0,
             "sigma_min": np.isfinite(self.sigma_min) and self.sigma_min > 0,
+            "search_beams": self.search_beams >= 0,
+            "min_observed": np.isfinite(self.min_observed) and self.min_observed >= 1,
+            "align_iterations": self.align_iterations >= 0,
+            "edge_max_m": np.isfinite(self.edge_max_m) and self.edge_max_m > 0,
+            "occlusion_margin_m": np.isfinite(self.occlusion_margin_m) and self.occlusion_margin_m >= 0,
+            "align_kernel_m": np.isfinite(self.align_kernel_m) and self.align_kernel_m > 0,
+            "delta_per_range": np.isfinite(self.delta_per_range) and self.delta_per_range >= 0,
             "init_threshold": bool(np.isfinite(self.init_threshold)),
             "max_range_m": self.max_range_m > self.min_range_m >= 0,
         }
@@ -200,6 +244,11 @@ class NumericParams(NamedTuple):
     delta_per_m: Any  # () metres per metre travelled
     sigma_min: Any  # () unitless (normalised displacement)
     init_threshold: Any  # () unitless (multiples of delta)
+    edge_max_m: Any  # () metres
+    occlusion_margin_m: Any  # () metres
+    align_kernel_m: Any  # () metres
+    delta_per_range: Any  # () metres per metre of range
+    min_observed: Any  # () count of companions
 
 
 DEFAULT_PARAMS = Params()

@@ -12,6 +12,7 @@ import numpy as np
 from .config import NumericParams, Params
 from .core.energy import couplings
 from .core.features import WindowFeatures, window_features
+from .core.projective import projective_features
 from .core.windows import WindowBatch, gather_windows, window_indices
 from .errors import ConfigError
 from .log import LaserLog
@@ -47,19 +48,40 @@ def initial_labels(feats: WindowFeatures, mode: str, threshold) -> jnp.ndarray:
     return (by_threshold & feats.player).astype(jnp.int8)
 
 
-def _classify_one(batch_row, angles, num: NumericParams, key, *, solver, max_iter, init, unmatched):
-    ranges_ref, valid_ref, ranges_nbr, valid_nbr, rel_pose, travelled = batch_row
-    feats = window_features(ranges_ref, valid_ref, ranges_nbr, valid_nbr, rel_pose, travelled, angles, num)
+def window_features_for(batch_row, angles, num: NumericParams, *, association, search_beams, align_iterations):
+    """Features of one window by the association the parameters name."""
+    if association == "projective":
+        return projective_features(*batch_row, angles, num, search_beams=search_beams,
+                                   align_iterations=align_iterations)
+    return window_features(*batch_row, angles, num)
+
+
+def _classify_one(batch_row, angles, num: NumericParams, key, *, solver, max_iter, init, unmatched, static_group, **assoc):
+    ranges_ref, valid_ref = batch_row[0], batch_row[1]
+    feats = window_features_for(batch_row, angles, num, **assoc)
     J = couplings(feats.propensity, feats.sizes, feats.player)
     x0 = initial_labels(feats, init, num.init_threshold)
-    res = solve_couplings(J, feats.player, x0, feats.sizes, key, method=solver, max_iter=max_iter)
+    # the group with the larger mean of this score is the static one
+    staticness = feats.sizes if static_group == "size" else -feats.mean_d
+    res = solve_couplings(J, feats.player, x0, staticness, key, method=solver, max_iter=max_iter)
     other = jnp.int8(1 if unmatched == "dynamic" else 0)
     labels = jnp.where(valid_ref, jnp.where(feats.player, res.labels, other), jnp.int8(-1))
     return labels.astype(jnp.int8), res.energy, res.iterations, res.status, jnp.sum(feats.player, dtype=jnp.int32)
 
 
-@partial(jax.jit, static_argnames=("solver", "max_iter", "init", "unmatched"))
-def classify_windows(batch: WindowBatch, angles, num: NumericParams, keys, *, solver, max_iter, init, unmatched):
+_STATIC = ("solver", "max_iter", "init", "unmatched", "static_group", "association", "search_beams", "align_iterations")
+
+
+def static_options(params: Params) -> dict:
+    """The static (compiled-in) options of :func:`classify_windows` from ``params``."""
+    return dict(solver=params.solver, max_iter=params.max_sweeps, init=params.init, unmatched=params.unmatched,
+                static_group=params.static_group,
+                association=params.association, search_beams=params.search_beams,
+                align_iterations=params.align_iterations)
+
+
+@partial(jax.jit, static_argnames=_STATIC)
+def classify_windows(batch: WindowBatch, angles, num: NumericParams, keys, **static):
     """Labels of the reference beams of a batch of windows (compiled once per shape).
 
     Args:
@@ -71,7 +93,7 @@ def classify_windows(batch: WindowBatch, angles, num: NumericParams, keys, *, so
     Returns:
       labels (C, B) int8, energy (C,), iterations (C,), status (C,), n_players (C,).
     """
-    fn = partial(_classify_one, solver=solver, max_iter=max_iter, init=init, unmatched=unmatched)
+    fn = partial(_classify_one, **static)
     return jax.vmap(fn, in_axes=(0, None, None, 0))(tuple(batch), angles, num, keys)
 
 
@@ -109,7 +131,7 @@ def classify_log(
     angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
     num = params.numeric()
     keys = jax.random.split(jax.random.PRNGKey(seed), n)
-    static = dict(solver=params.solver, max_iter=params.max_sweeps, init=params.init, unmatched=params.unmatched)
+    static = static_options(params)
 
     outs = []
     for start in range(0, n, chunk):

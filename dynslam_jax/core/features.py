@@ -31,6 +31,8 @@ class WindowFeatures(NamedTuple):
     mean_d: jnp.ndarray  # (n,) mean over the window of d (0 for non-players)
     sizes: jnp.ndarray  # (n,) 1/sigma, guarded (0 for non-players)
     propensity: jnp.ndarray  # (n, n) p_ij (0 where i or j is not a player)
+    observed: jnp.ndarray | None = None  # (t, n) bool companions that observe each player
+    #   (None: every companion of a player; set by the projective association)
 
 
 def endpoints(ranges_m: jnp.ndarray, angles_rad: jnp.ndarray, pose: jnp.ndarray) -> jnp.ndarray:

@@ -1,0 +1,234 @@
+"""Scan-aware association: projective lookup, point-to-line distances, visibility, and an
+in-window alignment that corrects the odometry (pure jnp; one window, vmap for batches).
+
+The paper's displacement is the distance from a reference endpoint to its nearest endpoint in
+a companion scan. On real scans that distance is dominated by things other than motion: beams
+one degree apart sample a wall at grazing incidence tens of centimetres apart, odometry drifts
+within the window, and points leave the field of view or hide behind something. This module
+measures the displacement the way the scan geometry allows:
+
+* **projective lookup**: a reference point is expressed in the companion's laser frame and
+  compared only with the companion beams around its bearing (``search_beams`` either side);
+* **point-to-line**: its distance is to the polyline through consecutive companion endpoints
+  (edges no longer than ``edge_max_m``), not to the nearest sample;
+* **visibility**: a companion that cannot see the point (outside its field of view, or a
+  return clearly in front of it: occlusion) says nothing about it -- that companion is *not
+  observed* for that player; one that looks through where the point was and finds nothing
+  near is evidence of motion: the displacement saturates at the gate;
+* **alignment**: before measuring, each companion's pose is refined by a few Gauss-Newton
+  steps of robust point-to-line ICP against the reference scan (a Geman-McClure kernel, so
+  that movers do not pull the fit), starting from odometry.
+
+Everything keeps the landscape energy at the centre: the output is the same
+:class:`~dynslam_jax.core.features.WindowFeatures`, with an ``observed`` mask.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from ..config import NumericParams
+from .features import WindowFeatures, endpoints
+
+__all__ = ["ProjectiveMatch", "to_companion", "local_match", "align_companion", "projective_features"]
+
+
+class ProjectiveMatch(NamedTuple):
+    dist: jnp.ndarray  # (n,) metres to the companion's surface near the bearing (+inf: none)
+    normal: jnp.ndarray  # (n, 2) unit normal of the closest segment (zeros for point matches)
+    foot: jnp.ndarray  # (n, 2) closest point on the companion's surface, companion frame
+    is_line: jnp.ndarray  # (n,) bool, the closest element is a segment
+    visible: jnp.ndarray  # (n,) bool, inside the field of view and not occluded
+
+
+def to_companion(q: jnp.ndarray, pose: jnp.ndarray) -> jnp.ndarray:
+    """Points q (n, 2) of the reference frame in the frame of a companion at ``pose`` (3,)."""
+    c, s = jnp.cos(pose[2]), jnp.sin(pose[2])
+    dx, dy = q[:, 0] - pose[0], q[:, 1] - pose[1]
+    return jnp.stack([c * dx + s * dy, -s * dx + c * dy], axis=-1)
+
+
+def local_match(
+    qc: jnp.ndarray,
+    q_valid: jnp.ndarray,
+    ranges: jnp.ndarray,
+    valid: jnp.ndarray,
+    angles: jnp.ndarray,
+    *,
+    search_beams: int,
+    edge_max_m,
+    occlusion_margin_m,
+) -> ProjectiveMatch:
+    """Match points qc (n, 2), given in a companion's laser frame, against that companion.
+
+    Args:
+      qc: (n, 2) points in the companion's frame; q_valid (n,) bool.
+      ranges, valid: (m,) the companion scan; angles (m,) its beam angles, ascending and
+        evenly spaced (checked by the pipeline).
+      search_beams: K, beams examined on either side of the bearing (static).
+      edge_max_m: longest edge between consecutive endpoints treated as one surface.
+      occlusion_margin_m: a return this much in front of the point means it is hidden.
+    """
+    m = ranges.shape[0]
+    dtype = qc.dtype
+    p = endpoints(ranges, angles, jnp.zeros((3,), ranges.dtype))  # (m, 2) companion frame
+    rho = jnp.sqrt(jnp.sum(qc * qc, axis=-1))
+    bearing = jnp.arctan2(qc[:, 1], qc[:, 0])
+    step = (angles[-1] - angles[0]) / max(m - 1, 1)
+    pos = (bearing - angles[0]) / step  # fractional beam index of the bearing
+    in_fov = (pos >= -0.5) & (pos <= m - 0.5)
+    b = jnp.clip(jnp.floor(pos).astype(jnp.int32), 0, m - 1)
+
+    # Rows of a table hold beams b-K-1 .. b+K+1 (x, y, range; +inf where no return): one
+    # gather of a short row per point (gathering each candidate separately is ~10x slower
+    # on CPU). Segments join consecutive beams of a row.
+    n_b = 2 * search_beams + 3
+    feat = jnp.stack([p[:, 0], p[:, 1], jnp.where(valid, ranges.astype(dtype), jnp.inf)], axis=-1)  # (m, 3)
+    pad = jnp.broadcast_to(jnp.asarray([0.0, 0.0, jnp.inf], dtype), (search_beams + 1, 3))
+    padded = jnp.concatenate([pad, feat, pad])
+    table = jnp.concatenate([padded[o : o + m] for o in range(n_b)], axis=1)  # (m, n_b * 3)
+    rows = table[b].reshape(qc.shape[0], n_b, 3)
+    pts, r_beam = rows[..., 0:2], rows[..., 2]
+    ok_pt = jnp.isfinite(r_beam)
+    a, e = pts[:, :-1], pts[:, 1:] - pts[:, :-1]  # (n, n_b - 1, 2) segments
+    len2 = jnp.sum(e * e, axis=-1)
+    ok_seg = ok_pt[:, :-1] & ok_pt[:, 1:] & (len2 <= edge_max_m * edge_max_m) & (len2 > 0)
+    inv_len2 = jnp.where(ok_seg, 1.0 / jnp.where(ok_seg, len2, 1.0), 0.0)
+    n_off = n_b - 1
+    rel = qc[:, None, :] - a
+    u = jnp.clip(jnp.sum(rel * e, axis=-1) * inv_len2, 0.0, 1.0)
+    foot_seg = a + u[..., None] * e
+    d2_seg = jnp.where(ok_seg, jnp.sum((qc[:, None, :] - foot_seg) ** 2, axis=-1), jnp.inf)
+    d2_pt = jnp.where(ok_pt[:, :-1], jnp.sum(rel * rel, axis=-1), jnp.inf)
+    d2 = jnp.concatenate([d2_seg, d2_pt], axis=1)  # (n, 2 n_off)
+    k = jnp.argmin(d2, axis=1)
+    best = jnp.min(d2, axis=1)
+    is_line = k < n_off
+    kk = jnp.where(is_line, k, k - n_off)
+    pick = jax.nn.one_hot(kk, n_off, dtype=dtype)  # (n, n_off): select without a gather
+    a_best = jnp.sum(pick[..., None] * a, axis=1)
+    e_best = jnp.sum(pick[..., None] * e, axis=1)
+    f_best = jnp.sum(pick[..., None] * foot_seg, axis=1)
+    foot = jnp.where(is_line[:, None], f_best, a_best)
+    e_norm = jnp.sqrt(jnp.sum(e_best * e_best, axis=-1, keepdims=True))
+    normal = jnp.where(
+        is_line[:, None], jnp.stack([-e_best[:, 1], e_best[:, 0]], axis=-1) / jnp.maximum(e_norm, 1e-9), 0.0
+    )
+    # occlusion: the beam nearest in angle (b, or b+1: column K+1 or K+2 of the rows) returned
+    # clearly in front of the point
+    frac = pos - jnp.floor(pos)
+    r_near = jnp.where(frac < 0.5, r_beam[:, search_beams + 1], r_beam[:, search_beams + 2])
+    occluded = r_near < rho - occlusion_margin_m
+    dist = jnp.where(q_valid, jnp.sqrt(best), jnp.inf)
+    return ProjectiveMatch(dist, normal, foot, is_line, q_valid & in_fov & ~occluded)
+
+
+def align_companion(
+    q: jnp.ndarray,
+    q_valid: jnp.ndarray,
+    ranges: jnp.ndarray,
+    valid: jnp.ndarray,
+    angles: jnp.ndarray,
+    pose0: jnp.ndarray,
+    *,
+    iterations: int,
+    search_beams: int,
+    edge_max_m,
+    occlusion_margin_m,
+    kernel_m,
+    gate_m,
+) -> jnp.ndarray:
+    """Refine a companion's pose (3,) in the reference frame by robust point-to-line ICP.
+
+    Each step matches the reference points q (n, 2) projectively, weighs the point-to-line
+    residuals with a Geman-McClure kernel of scale ``kernel_m`` (matches beyond ``gate_m``
+    are dropped), and solves the damped 3x3 normal equations for a small correction of the
+    companion's pose. Directions the scene does not constrain (a featureless corridor) keep
+    the odometry, thanks to the damping.
+    """
+
+    def step(pose, _):
+        qc = to_companion(q, pose)
+        mt = local_match(qc, q_valid, ranges, valid, angles, search_beams=search_beams,
+                         edge_max_m=edge_max_m, occlusion_margin_m=occlusion_margin_m)
+        use = mt.is_line & mt.visible & (mt.dist <= gate_m)
+        r = jnp.sum(mt.normal * (qc - mt.foot), axis=-1)  # signed point-to-line residual
+        w = jnp.where(use, 1.0 / (1.0 + (r / kernel_m) ** 2) ** 2, 0.0)
+        # qc moves with the companion pose: qc = R(-th)(q - t). Perturbing the pose by
+        # (dx, dy, dth) in the companion's own frame moves qc by -(dx, dy) - dth * perp(qc).
+        perp = jnp.stack([-qc[:, 1], qc[:, 0]], axis=-1)
+        jac = -jnp.stack([mt.normal[:, 0], mt.normal[:, 1], jnp.sum(mt.normal * perp, axis=-1)], axis=-1)
+        H = jnp.einsum("n,ni,nj->ij", w, jac, jac)
+        g = jnp.einsum("n,ni,n->i", w, jac, r)
+        damp = 1e-3 * (jnp.trace(H) / 3.0) + 1e-6
+        delta = -jnp.linalg.solve(H + damp * jnp.eye(3, dtype=H.dtype), g)
+        # compose: new companion pose = pose (+) delta (delta in the companion frame)
+        c, s = jnp.cos(pose[2]), jnp.sin(pose[2])
+        new = pose + jnp.stack([c * delta[0] - s * delta[1], s * delta[0] + c * delta[1], delta[2]])
+        ok = jnp.all(jnp.isfinite(new)) & (jnp.sum(w) > 3.0)
+        return jnp.where(ok, new, pose), None
+
+    pose, _ = jax.lax.scan(step, pose0, None, length=iterations)
+    return pose
+
+
+def projective_features(
+    ranges_ref: jnp.ndarray,
+    valid_ref: jnp.ndarray,
+    ranges_nbr: jnp.ndarray,
+    valid_nbr: jnp.ndarray,
+    rel_pose: jnp.ndarray,
+    travelled_m: jnp.ndarray,
+    angles_rad: jnp.ndarray,
+    num: NumericParams,
+    *,
+    search_beams: int,
+    align_iterations: int,
+) -> WindowFeatures:
+    """Features of one 2D window with scan-aware association (same arguments as
+    :func:`~dynslam_jax.core.features.window_features`, plus the two static options).
+
+    d_i^a = min(dist, gate) / delta_ia for the companions that observe player i, with
+    delta_ia = delta0 + delta_per_m * travelled_a + delta_per_range * range_i. Sizes and
+    propensities use only observed companions (a pair: those observing both); a valid beam
+    observed by no companion is not a player.
+    """
+    q = endpoints(ranges_ref, angles_rad, jnp.zeros((3,), ranges_ref.dtype))  # (n, 2)
+    opts = dict(search_beams=search_beams, edge_max_m=num.edge_max_m, occlusion_margin_m=num.occlusion_margin_m)
+    if align_iterations > 0:
+        align = jax.vmap(
+            lambda r, v, p0: align_companion(q, valid_ref, r, v, angles_rad, p0, iterations=align_iterations,
+                                             kernel_m=num.align_kernel_m, gate_m=num.gate_radius_m, **opts)
+        )
+        rel_pose = align(ranges_nbr, valid_nbr, rel_pose)
+
+    def match(r, v, pose):
+        return local_match(to_companion(q, pose), valid_ref, r, v, angles_rad, **opts)
+
+    mt = jax.vmap(match)(ranges_nbr, valid_nbr, rel_pose)  # fields (t, n, ...)
+    observed = mt.visible  # (t, n)
+    rng = ranges_ref.astype(q.dtype)
+    delta = (num.delta0_m + num.delta_per_m * travelled_m)[:, None] + num.delta_per_range * rng[None, :]
+    dist = jnp.minimum(mt.dist, num.gate_radius_m)
+    d_obs = jnp.where(observed, dist / delta, 0.0)
+    w = observed.astype(q.dtype)
+    count = jnp.sum(w, axis=0)
+    player = valid_ref & (count >= num.min_observed)
+    mean_d = jnp.where(player, jnp.sum(d_obs, axis=0) / jnp.maximum(count, 1.0), 0.0)
+    var = jnp.sum(w * (d_obs - mean_d[None, :]) ** 2, axis=0) / jnp.maximum(count, 1.0)
+    sizes = jnp.where(player, 1.0 / jnp.maximum(jnp.sqrt(var), num.sigma_min), 0.0)
+    # unobserved entries carry the player's mean, so code reading d alone sees sensible values
+    d = jnp.where(player[None, :], jnp.where(observed, d_obs, mean_d[None, :]), 0.0)
+
+    acc = jnp.zeros((q.shape[0], q.shape[0]), q.dtype)
+    common = jnp.zeros_like(acc)
+    for a in range(d.shape[0]):
+        both = w[a][:, None] * w[a][None, :]
+        acc = acc + both * jnp.abs(d_obs[a][:, None] - d_obs[a][None, :])
+        common = common + both
+    pair = player[:, None] & player[None, :] & (common > 0)
+    prop = jnp.where(pair, 1.0 - acc / jnp.maximum(common, 1.0), 0.0)
+    return WindowFeatures(player=player, d=d, mean_d=mean_d, sizes=sizes, propensity=prop, observed=observed & player[None, :])
