@@ -175,6 +175,147 @@ def demo(
     typer.echo(f"labels: {output / 'demo.labels.npz'}")
 
 
+# ------------------------------------------------------------------------------ simulate
+
+
+def _key_values(items: list[str]) -> dict[str, str]:
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            _fail(f"--set {item!r}: expected KEY=VALUE")
+        out[key.strip()] = value.strip()
+    return out
+
+
+@app.command()
+def simulate(
+    scene: Optional[str] = typer.Argument(None, help="Scene family (see --list).", show_default=False),
+    output: Optional[Path] = typer.Option(None, "--output", "-o", help="Directory for the log, truth and poses."),
+    seed: int = typer.Option(0, help="Seed: the same seed gives the same scene."),
+    set_: list[str] = typer.Option([], "--set", help="Scene parameter KEY=VALUE (repeatable; see --list)."),
+    list_: bool = typer.Option(False, "--list", help="List the scene families and their parameters, and exit."),
+) -> None:
+    """Generate a labelled synthetic scene.
+
+    Writes [cyan]SCENE-seedN.log[/cyan] (CARMEN text log, odometry poses: every command reads
+    it), [cyan]SCENE-seedN.truth.npz[/cyan] (true labels, the labels contract) and
+    [cyan]SCENE-seedN.tum[/cyan] (true laser poses, TUM: t x y z qx qy qz qw).
+
+    [bold]Examples[/bold]
+
+      dynslam simulate crowd -o scenes --seed 3
+
+      dynslam simulate street -o scenes --set car_speed_mps=15 --set n_cars=12
+    """
+    from .errors import DynslamError
+    from .sim import SCENES, make_scene, scene_params, write_scene
+
+    if list_:
+        for name, fam in SCENES.items():
+            typer.echo(f"{name}: {fam.doc}")
+            typer.echo("    " + ", ".join(f"{k}={v!r}" for k, v in scene_params(name).items()))
+        return
+    if scene is None or output is None:
+        _fail("expected a SCENE and --output DIR (or --list)")
+    overrides = _key_values(set_)
+    try:
+        sc = make_scene(scene, seed, **overrides)
+        stem = f"{scene}-seed{seed}"
+        paths = write_scene(sc, output, stem, {"scene": scene, "seed": seed, "overrides": overrides, "truth": True})
+    except DynslamError as err:
+        _fail(str(err))
+    except OSError as err:
+        _fail(f"{output}: cannot write ({err.strerror})")
+    returns = int((sc.truth >= 0).sum())
+    typer.echo(f"{scene} seed {seed}: {sc.log.n_scans} scans x {sc.log.n_beams} beams, {returns} returns, "
+               f"{int((sc.truth == 1).sum())} dynamic")
+    for kind, path in paths.items():
+        typer.echo(f"{kind}: {path}")
+
+
+# ------------------------------------------------------------------------------ score
+
+
+@app.command()
+def score(
+    truth: Path = typer.Argument(..., help="True labels (.npz, the labels contract)."),
+    pred: Path = typer.Argument(..., help="Predicted labels (.npz, e.g. from dynslam classify)."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON instead of a table."),
+) -> None:
+    """Score predicted labels against the truth: SA, DA, AA, precision, recall, F1.
+
+    A beam counts as kept only if labelled 0; only beams with a return in the truth count.
+
+    [bold]Example[/bold]
+
+      dynslam score scenes/crowd-seed3.truth.npz labels/crowd-seed3.labels.npz --json
+    """
+    import json
+
+    from .errors import DynslamError
+    from .io import read_labels
+    from .metrics import format_scores, score as score_labels
+
+    try:
+        t, p = read_labels(truth), read_labels(pred)
+        s = score_labels(t.labels, p.labels)
+    except DynslamError as err:
+        _fail(str(err))
+    if as_json:
+        typer.echo(json.dumps(s.to_dict(), sort_keys=True))
+    else:
+        typer.echo(format_scores(s))
+
+
+# ------------------------------------------------------------------------------ tune
+
+
+@app.command()
+def tune(
+    output: Path = typer.Option(..., "--output", "-o", help="JSON config to write (for dynslam classify --config)."),
+    scenes: str = typer.Option("crowd,street,stop_and_go,follow,office,corridor", help="Training scene families, comma separated."),
+    seeds: str = typer.Option("1", help="Training seeds, comma separated."),
+    names: str = typer.Option("gate_radius_m,delta0_m,delta_per_m,sigma_min,init_threshold",
+                              help="Parameters to tune, comma separated."),
+    steps: int = typer.Option(80, help="Adam steps."),
+    batch: int = typer.Option(16, help="Windows per step."),
+    lr: float = typer.Option(0.05, help="Adam learning rate (on log-parameters)."),
+    config: Optional[Path] = typer.Option(None, "--config", "-c", help="Starting parameters (JSON or TOML)."),
+    seed: int = typer.Option(0, help="Seed of the batch sampling."),
+) -> None:
+    """Tune numeric parameters by gradient descent on labelled synthetic scenes.
+
+    A differentiable surrogate of the classifier (soft gating and thresholds, mean-field
+    marginals with implicit gradients) is fitted to the true labels with Adam.
+
+    [bold]Example[/bold]
+
+      dynslam tune -o tuned.json --steps 80 && dynslam classify run.log -o run.npz --config tuned.json
+    """
+    from .errors import DynslamError
+    from .tune import scene_windows, tune as run_tune, write_params
+
+    try:
+        base = _params(config, {})
+        seed_list = [int(s) for s in seeds.split(",") if s.strip()]
+        scene_list = [s.strip() for s in scenes.split(",") if s.strip()]
+        name_list = tuple(n.strip() for n in names.split(",") if n.strip())
+        train = scene_windows(scene_list, seed_list, base.window)
+        typer.echo(f"training on {len(train.dist)} windows of {', '.join(scene_list)} (seeds {seeds})")
+        every = max(steps // 10, 1)
+        result = run_tune(train, base, names=name_list, steps=steps, batch=batch, lr=lr, seed=seed,
+                          callback=lambda k, loss, v: typer.echo(f"step {k + 1:4d}  loss {loss:.4f}") if (k + 1) % every == 0 else None)
+        write_params(output, result.params)
+    except ValueError as err:
+        _fail(f"expected comma-separated integers for --seeds: {err}")
+    except DynslamError as err:
+        _fail(str(err))
+    for n in name_list:
+        typer.echo(f"{n}: {getattr(base, n):g} -> {getattr(result.params, n):.6g}")
+    typer.echo(f"config: {output}")
+
+
 @app.command("params")
 def list_params() -> None:
     """List every parameter with its default and meaning."""

@@ -87,6 +87,18 @@ class Params:
         1.0, "a player starts dynamic if its mean normalised displacement exceeds this",
         static=False,
     )
+    mf_temperature: float = _field(
+        0.3,
+        "temperature of the mean-field marginals of the differentiable classifier (dynslam tune), "
+        "in units of the row-normalised local field (unitless; -> 0 approaches single-flip descent)",
+        static=False,
+    )
+    mf_prior: float = _field(
+        0.3,
+        "weight of the initial-threshold labels as an external field in the mean-field fixed point "
+        "of the differentiable classifier (unitless, relative to the normalised local field)",
+        static=False,
+    )
     solver: str = _field(
         "icm", "energy minimiser, one of dynslam_jax.SOLVERS", static=True
     )
@@ -113,6 +125,8 @@ class Params:
             "delta_per_m": np.isfinite(self.delta_per_m) and self.delta_per_m >= 0,
             "sigma_min": np.isfinite(self.sigma_min) and self.sigma_min > 0,
             "init_threshold": bool(np.isfinite(self.init_threshold)),
+            "mf_temperature": np.isfinite(self.mf_temperature) and self.mf_temperature > 0,
+            "mf_prior": np.isfinite(self.mf_prior) and self.mf_prior >= 0,
             "max_range_m": self.max_range_m > self.min_range_m >= 0,
         }
         for name, ok in checks.items():
@@ -200,6 +214,8 @@ class NumericParams(NamedTuple):
     delta_per_m: Any  # () metres per metre travelled
     sigma_min: Any  # () unitless (normalised displacement)
     init_threshold: Any  # () unitless (multiples of delta)
+    mf_temperature: Any  # () unitless (normalised local field)
+    mf_prior: Any  # () unitless (normalised local field)
 
 
 DEFAULT_PARAMS = Params()

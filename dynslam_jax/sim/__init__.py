@@ -1,6 +1,13 @@
-"""Labelled synthetic scenes."""
+"""Labelled synthetic scenes: scene families (:data:`SCENES`, :func:`make_scene`), the
+simulator they share (:func:`simulate`), the ray caster, and the demo scene."""
 
 from .demo import Scene, demo_scene
-from .raycast import cast_circles, cast_segments
+from .io import write_scene
+from .raycast import cast_boxes, cast_circles, cast_segments
+from .scenes import SCENES, make_scene, scene_params
+from .world import Mover, OdometryNoise, Sensor, World, odometry, simulate
 
-__all__ = ["Scene", "demo_scene", "cast_circles", "cast_segments"]
+__all__ = [
+    "Scene", "demo_scene", "cast_circles", "cast_segments", "cast_boxes", "SCENES", "make_scene",
+    "scene_params", "simulate", "World", "Mover", "Sensor", "OdometryNoise", "odometry", "write_scene",
+]
