@@ -49,11 +49,15 @@ def fixed_point(
     With ``implicit`` (default), the gradient with respect to ``params`` (a pytree) comes from
     the implicit function theorem at x* (a GMRES solve with I - d fun / dx), not from the
     iterations, so memory does not grow with them; ``init`` gets no gradient. With
-    ``implicit=False`` the iterations are differentiated as they are (for tests).
+    ``implicit=False`` exactly ``max_iter`` iterations run and are differentiated as they are
+    (for tests).
     """
     run = partial(_iterate, fun, max_iter=max_iter, damping=damping, tol=tol)
-    if not implicit:
-        return run(init, params)
+    if not implicit:  # exactly max_iter steps, as a scan (reverse mode needs a static length)
+        def body(x, _):
+            return (1.0 - damping) * x + damping * fun(x, params), None
+
+        return jax.lax.scan(body, init, None, length=max_iter)[0]
 
     def optimality(x, params):  # the named signature jaxopt matches against the solver's
         return fun(x, params)

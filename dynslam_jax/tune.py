@@ -44,6 +44,7 @@ from .log import LaserLog
 
 __all__ = [
     "TrainWindows", "Softness", "TUNABLE", "prepare_windows", "concat_windows", "soft_dynamic",
+    "soft_features", "SoftFeatures", "scene_windows", "write_params", "DEFAULT_TUNED",
     "batch_loss", "tune", "TuneResult", "to_theta", "from_theta",
 ]
 
@@ -149,15 +150,23 @@ def _mean_field_map(m, args):
     return jnp.tanh((jhat @ m + field) * inv_t)
 
 
-def soft_dynamic(dist, valid, travelled_m, vals: dict, unmatched_dynamic: bool, soft: Softness, *, implicit: bool = True):
-    """P(dynamic) (B,) of the reference beams of one window.
+class SoftFeatures(NamedTuple):
+    weight: jnp.ndarray  # (B,) player weight in [0, 1] (soft all(dist <= gate))
+    d: jnp.ndarray  # (t, B) normalised displacements
+    mean_d: jnp.ndarray  # (B,)
+    sizes: jnp.ndarray  # (B,) 1 / smoothmax(sigma, sigma_min)
+    couplings: jnp.ndarray  # (B, B) J weighted by the player weights of both ends
+
+
+def soft_features(dist, valid, travelled_m, vals: dict, soft: Softness) -> SoftFeatures:
+    """The soft counterpart of :func:`core.features.point_features` for one window.
 
     Args:
       dist: (t, B) nearest-neighbour distances (metres); valid: (B,) bool; travelled_m: (t,).
       vals: numeric parameter values by Params name (traced scalars).
     """
-    dtype = dist.dtype
-    w = jnp.where(valid, jnp.exp(jnp.sum(jax.nn.log_sigmoid((vals["gate_radius_m"] - dist) / soft.gate_m), axis=0)), 0.0)
+    logw = jnp.sum(jax.nn.log_sigmoid((vals["gate_radius_m"] - dist) / soft.gate_m), axis=0)
+    w = jnp.where(valid, jnp.exp(logw), 0.0)
     delta = vals["delta0_m"] + vals["delta_per_m"] * travelled_m
     d = dist / delta[:, None]
     mean_d = jnp.mean(d, axis=0)
@@ -166,14 +175,20 @@ def soft_dynamic(dist, valid, travelled_m, vals: dict, unmatched_dynamic: bool, 
     width = soft.size * smin
     sizes = 1.0 / (smin + width * jax.nn.softplus((sigma - smin) / width))
     J = couplings(propensity(d), sizes, jnp.ones(d.shape[1], bool)) * (w[:, None] * w[None, :])
-    jhat = J / (jnp.sum(jnp.abs(J), axis=1, keepdims=True) + 1e-12)
-    x0 = jax.nn.sigmoid((mean_d - vals["init_threshold"]) / soft.threshold)
+    return SoftFeatures(w, d, mean_d, sizes, J)
+
+
+def soft_dynamic(dist, valid, travelled_m, vals: dict, unmatched_dynamic: bool, soft: Softness, *, implicit: bool = True):
+    """P(dynamic) (B,) of the reference beams of one window (arguments as :func:`soft_features`)."""
+    f = soft_features(dist, valid, travelled_m, vals, soft)
+    jhat = f.couplings / (jnp.sum(jnp.abs(f.couplings), axis=1, keepdims=True) + 1e-12)
+    x0 = jax.nn.sigmoid((f.mean_d - vals["init_threshold"]) / soft.threshold)
     field = vals["mf_prior"] * (2.0 * x0 - 1.0)
     args = (jhat, field, 1.0 / vals["mf_temperature"])
-    m = fixed_point(_mean_field_map, (2.0 * x0 - 1.0).astype(dtype), args,
+    m = fixed_point(_mean_field_map, (2.0 * x0 - 1.0).astype(dist.dtype), args,
                     max_iter=soft.max_iter, damping=soft.damping, implicit=implicit)
     other = 1.0 if unmatched_dynamic else 0.0
-    return w * 0.5 * (1.0 + m) + (1.0 - w) * other
+    return f.weight * 0.5 * (1.0 + m) + (1.0 - f.weight) * other
 
 
 def batch_loss(theta: dict, batch: tuple, params: Params, soft: Softness, *, implicit: bool = True):
