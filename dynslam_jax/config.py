@@ -114,6 +114,18 @@ class Params:
         1.0, "a player starts dynamic if its mean normalised displacement exceeds this",
         static=False,
     )
+    mf_temperature: float = _field(
+        0.3,
+        "temperature of the mean-field marginals of the differentiable classifier (dynslam tune), "
+        "in units of the row-normalised local field (unitless; -> 0 approaches single-flip descent)",
+        static=False,
+    )
+    mf_prior: float = _field(
+        0.3,
+        "weight of the initial-threshold labels as an external field in the mean-field fixed point "
+        "of the differentiable classifier (unitless, relative to the normalised local field)",
+        static=False,
+    )
     solver: str = _field(
         "icm", "energy minimiser, one of dynslam_jax.SOLVERS", static=True
     )
@@ -157,6 +169,8 @@ class Params:
             "align_kernel_m": np.isfinite(self.align_kernel_m) and self.align_kernel_m > 0,
             "delta_per_range": np.isfinite(self.delta_per_range) and self.delta_per_range >= 0,
             "init_threshold": bool(np.isfinite(self.init_threshold)),
+            "mf_temperature": np.isfinite(self.mf_temperature) and self.mf_temperature > 0,
+            "mf_prior": np.isfinite(self.mf_prior) and self.mf_prior >= 0,
             "max_range_m": self.max_range_m > self.min_range_m >= 0,
         }
         for name, ok in checks.items():
@@ -249,6 +263,8 @@ class NumericParams(NamedTuple):
     align_kernel_m: Any  # () metres
     delta_per_range: Any  # () metres per metre of range
     min_observed: Any  # () count of companions
+    mf_temperature: Any  # () unitless (normalised local field)
+    mf_prior: Any  # () unitless (normalised local field)
 
 
 DEFAULT_PARAMS = Params()
