@@ -175,6 +175,110 @@ def demo(
     typer.echo(f"labels: {output / 'demo.labels.npz'}")
 
 
+# ------------------------------------------------------------------------------ map
+
+
+@app.command("map")
+def map_command(
+    log_path: Path = typer.Argument(..., metavar="LOG", help="Log file (.log, .txt, .clf).", show_default=False),
+    output: Path = typer.Option(..., "--output", "-o", help="Directory for the outputs (created if missing)."),
+    labels: Optional[Path] = typer.Option(None, "--labels", help="Labels .npz from `dynslam classify` (else the log is classified first)."),
+    no_filter: bool = typer.Option(False, "--no-filter", help="Map with every beam, the moving ones too."),
+    odometry: str = typer.Option("numpy-icp", "--odometry", help="numpy-icp or kiss-icp."),
+    config: Optional[Path] = typer.Option(None, "--config", "-c", help="JSON or TOML file of parameters (classification and mapping)."),
+) -> None:
+    """Register the scans on their static beams and build an occupancy grid.
+
+    [bold]Examples[/bold]
+
+      dynslam map robotdata1.log -o map-r1/
+
+      dynslam map robotdata1.log -o map-r1-all/ --no-filter --odometry kiss-icp
+
+    Writes [cyan]trajectory.tum[/cyan] (laser poses, metres), [cyan]map.pgm[/cyan] +
+    [cyan]map.yaml[/cyan] (ROS map_server), [cyan]map.png[/cyan] and [cyan]map_labels.png[/cyan]
+    (static beams blue, dynamic red).
+    """
+    import numpy as np
+
+    from .errors import DynslamError, InputError
+    from .io import read_labels, read_log
+    from .mapping.odometry import BACKENDS
+
+    if odometry not in BACKENDS:
+        _fail(f"--odometry {odometry!r}: expected one of {', '.join(BACKENDS)}")
+    try:
+        params = _params(config, {})
+        log = read_log(log_path, max_range_m=params.max_range_m, min_range_m=params.min_range_m)
+        lab = None
+        if labels is not None:
+            lab = read_labels(labels).labels
+            if lab.shape != (log.n_scans, log.n_beams):
+                raise InputError(f"{labels}: labels have shape {lab.shape}; {log_path} has "
+                                 f"{log.n_scans} scans x {log.n_beams} beams")
+        t0 = time.perf_counter()
+        if lab is None and not no_filter:
+            from .pipeline import classify_log
+
+            lab = classify_log(log, params).labels
+        t_classify = time.perf_counter() - t0
+        try:
+            output.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise InputError(f"{output}: cannot create the output directory ({err.strerror})") from None
+        from .mapping import build_map, map_quality
+        from .mapping.writers import write_map_outputs
+
+        t1 = time.perf_counter()
+        result = build_map(log, lab, filtered=not no_filter, backend=odometry, params=params)
+        t_map = time.perf_counter() - t1
+        paths = write_map_outputs(output, log, result)
+    except DynslamError as err:
+        _fail(str(err))
+    q = map_quality(result.grid)
+    h, w = result.grid.log_odds.shape
+    res_m = result.odometry.residual_m
+    typer.echo(f"{log_path.name}: {log.n_scans} scans, {'every beam' if no_filter else 'static beams'}, {odometry}"
+               + (f"; classified in {t_classify:.1f} s" if t_classify > 0.05 else ""))
+    typer.echo(f"registered {int(result.odometry.registered.sum())} of {log.n_scans - 1} scans in {t_map:.1f} s "
+               f"(with the grid); mean ICP residual "
+               + (f"{np.nanmean(res_m):.3f} m" if np.isfinite(res_m).any() else "n/a"))
+    typer.echo(f"grid {w} x {h} cells of {result.grid.resolution_m} m; {q['uncertain_share']:.1%} of the observed "
+               f"cells neither free nor occupied")
+    typer.echo("wrote " + ", ".join(str(p) for p in paths))
+
+
+@app.command("eval-traj")
+def eval_traj(
+    truth: Path = typer.Argument(..., metavar="TRUTH.tum", help="Reference trajectory (TUM).", show_default=False),
+    estimate: Path = typer.Argument(..., metavar="EST.tum", help="Estimated trajectory (TUM).", show_default=False),
+    max_diff_s: float = typer.Option(0.01, "--max-diff", help="Time stamps closer than this are associated (s)."),
+) -> None:
+    """ATE (after a rigid 2D alignment) and RPE (delta 1 frame) of EST against TRUTH.
+
+    The same figures as [cyan]evo_ape tum TRUTH EST -a[/cyan] and [cyan]evo_rpe tum TRUTH EST[/cyan]
+    (translation part; RPE rotation in degrees as with [cyan]-r angle_deg[/cyan]), in the plane.
+    """
+    from .errors import DynslamError
+    from .io.tum import read_tum
+    from .mapping.metrics import trajectory_errors
+
+    try:
+        ts, tp = read_tum(truth)
+        es, ep = read_tum(estimate)
+        try:
+            res = trajectory_errors(ts, tp, es, ep, max_diff_s=max_diff_s)
+        except ValueError as err:
+            raise DynslamError(f"{truth} vs {estimate}: {err}") from None
+    except DynslamError as err:
+        _fail(str(err))
+    typer.echo(f"{res.n_pairs} associated poses (of {len(ts)} and {len(es)})")
+    names = ("rmse", "mean", "median", "std", "min", "max", "sse")
+    typer.echo(f"{'':10s}" + "".join(f"{n:>10s}" for n in names))
+    for label, stats in (("ATE m", res.ate_m), ("RPE m", res.rpe_m), ("RPE deg", res.rpe_deg)):
+        typer.echo(f"{label:10s}" + "".join(f"{stats[n]:10.4f}" for n in names))
+
+
 @app.command("params")
 def list_params() -> None:
     """List every parameter with its default and meaning."""

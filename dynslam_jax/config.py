@@ -98,6 +98,49 @@ class Params:
         128, "windows processed in one compiled batch (bounds memory)", static=True
     )
 
+    # --- mapping (numpy code after classification; never part of a compiled program) ---------
+    icp_metric: str = _field(
+        "point-to-line",
+        "ICP error: 'point-to-line' (distance along the map point's normal) or 'point-to-point'",
+        static=True,
+        choices=("point-to-line", "point-to-point"),
+    )
+    icp_max_iterations: int = _field(
+        30, "bound on the Gauss-Newton steps of one scan's ICP", static=True
+    )
+    icp_max_correspondence_m: float = _field(
+        0.5, "ICP pairs farther apart than this are ignored", static=False
+    )
+    icp_kernel_m: float = _field(
+        0.05, "scale of the Cauchy robust kernel on ICP residuals", static=False
+    )
+    icp_local_map_scans: int = _field(
+        20, "keyframes whose static points form the ICP local map", static=True
+    )
+    icp_keyframe_m: float = _field(
+        0.1, "a scan becomes a keyframe after the laser moved this far since the last one",
+        static=False,
+    )
+    icp_keyframe_rad: float = _field(
+        0.1, "... or turned this much", static=False
+    )
+    kiss_voxel_size_m: float = _field(
+        0.05, "voxel size of the KISS-ICP local map (kiss_icp.config mapping.voxel_size)", static=False
+    )
+    map_max_range_m: float = _field(
+        20.0, "returns beyond this range are ignored by ICP and the grid (the grid still clears "
+        "free space along the beam up to it)", static=False
+    )
+    grid_resolution_m: float = _field(
+        0.05, "side of an occupancy grid cell", static=False
+    )
+    grid_hit_log_odds: float = _field(
+        0.85, "log-odds added to the cell of a beam's endpoint", static=False
+    )
+    grid_miss_log_odds: float = _field(
+        0.4, "log-odds removed from each cell a beam passes through", static=False
+    )
+
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             choices = f.metadata.get("choices")
@@ -114,6 +157,17 @@ class Params:
             "sigma_min": np.isfinite(self.sigma_min) and self.sigma_min > 0,
             "init_threshold": bool(np.isfinite(self.init_threshold)),
             "max_range_m": self.max_range_m > self.min_range_m >= 0,
+            "icp_max_iterations": self.icp_max_iterations >= 1,
+            "icp_max_correspondence_m": np.isfinite(self.icp_max_correspondence_m) and self.icp_max_correspondence_m > 0,
+            "icp_kernel_m": np.isfinite(self.icp_kernel_m) and self.icp_kernel_m > 0,
+            "icp_local_map_scans": self.icp_local_map_scans >= 1,
+            "icp_keyframe_m": np.isfinite(self.icp_keyframe_m) and self.icp_keyframe_m >= 0,
+            "icp_keyframe_rad": np.isfinite(self.icp_keyframe_rad) and self.icp_keyframe_rad >= 0,
+            "kiss_voxel_size_m": np.isfinite(self.kiss_voxel_size_m) and self.kiss_voxel_size_m > 0,
+            "map_max_range_m": np.isfinite(self.map_max_range_m) and self.map_max_range_m > 0,
+            "grid_resolution_m": np.isfinite(self.grid_resolution_m) and self.grid_resolution_m > 0,
+            "grid_hit_log_odds": np.isfinite(self.grid_hit_log_odds) and self.grid_hit_log_odds > 0,
+            "grid_miss_log_odds": np.isfinite(self.grid_miss_log_odds) and self.grid_miss_log_odds > 0,
         }
         for name, ok in checks.items():
             if not ok:
