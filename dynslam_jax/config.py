@@ -7,6 +7,9 @@ Lengths are metres, angles radians. Fields fall in two kinds:
 * *numeric* fields travel into the compiled program as arrays (:class:`NumericParams`), so a
   sweep over them reuses one compilation (and can be vmapped).
 
+The *mapping* fields (``icp_*``, ``kiss_*``, ``map_*``, ``grid_*``) are read by the numpy
+mapper after classification and never enter a compiled program.
+
 ``Params.from_file`` reads JSON or TOML; ``Params.to_json`` writes what a run used, and every
 output of ``dynslam classify`` carries that JSON.
 """

@@ -11,6 +11,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from scipy.special import expit
 
 from ..config import Params
 
@@ -148,7 +149,7 @@ def occupancy_grid(
 
 def probabilities(grid: OccupancyGrid) -> np.ndarray:
     """(H, W) occupancy probability of each cell (0.5 where never observed)."""
-    return 1.0 / (1.0 + np.exp(-grid.log_odds.astype(np.float64)))
+    return expit(grid.log_odds.astype(np.float64))
 
 
 def cell_states(grid: OccupancyGrid, occupied_thresh: float = OCCUPIED_THRESH, free_thresh: float = FREE_THRESH) -> np.ndarray:

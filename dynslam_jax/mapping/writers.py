@@ -114,7 +114,7 @@ def write_labels_png(path: str | Path, log: LaserLog, result: MapResult, *, titl
         sel = log.valid
         ax.scatter(ends[sel][:, 0], ends[sel][:, 1], s=0.4, c="0.4", linewidths=0, label=f"return, not labelled ({sel.sum()})")
     else:
-        for value, colour, name, size in ((0, "#1f77b4", "static", 0.4), (1, "#d62728", "dynamic", 1.2)):
+        for value, colour, name, size in ((0, "#1f77b4", "static", 0.4), (1, "#d62728", "dynamic", 0.6)):
             sel = (result.labels == value) & log.valid
             ax.scatter(ends[sel][:, 0], ends[sel][:, 1], s=size, c=colour, linewidths=0, label=f"{name} ({sel.sum()})")
     ax.plot(poses[:, 0], poses[:, 1], "-", c="#2ca02c", lw=1, label="laser path")
