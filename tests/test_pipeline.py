@@ -86,8 +86,11 @@ def test_params_validation_and_files(tmp_path):
 
 
 def test_numeric_params_are_the_non_static_fields():
-    non_static = [name for name, _, static, _ in Params.describe() if not static]
-    assert sorted(non_static) == sorted(NumericParams._fields)
+    non_static = {name for name, _, static, _ in Params.describe() if not static}
+    assert set(NumericParams._fields) <= non_static
+    # the rest are read by the numpy mapper, never by the compiled classifier
+    mapping = ("icp_", "kiss_", "map_", "grid_")
+    assert all(name.startswith(mapping) for name in non_static - set(NumericParams._fields))
 
 
 def test_all_invalid_scans_give_no_nan(scene):
