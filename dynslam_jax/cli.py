@@ -36,12 +36,52 @@ def _params(config: Optional[Path], flags: dict[str, Any]):
 # ------------------------------------------------------------------------------ classify
 
 
+def _classify_one_log(path: Path, target: Path, params, progress):
+    """Read one log (text, MCAP scans or MCAP clouds), classify it, write ``target``.
+
+    ``target`` ending in .mcap gets a labelled MCAP (a copy of an MCAP input with the labels
+    as new topics; a text input converted with them); anything else the labels .npz.
+    """
+    from .io import read_log, write_labels
+    from .io.mcap import mcap_kind, read_mcap_clouds, read_mcap_scans, write_labelled_copy, write_mcap_log
+    from .pipeline import classify_cloud_log, classify_log
+
+    is_mcap = path.suffix.lower() == ".mcap"
+    kind = mcap_kind(path, scan_topic=params.scan_topic, cloud_topic=params.cloud_topic) if is_mcap else "scan"
+    ranges = dict(max_range_m=params.max_range_m, min_range_m=params.min_range_m)
+    topics = dict(odom_topic=params.odom_topic, odom_frame=params.odom_frame)
+    read = None
+    if kind == "cloud":
+        read = read_mcap_clouds(
+            path, n_players=params.cloud_players, match_factor=params.cloud_match_factor,
+            cloud_topic=params.cloud_topic, icp_voxel_m=params.icp_voxel_m, **ranges, **topics,
+        )
+        log = read.log
+        progress(0, log.n_scans)
+        result = classify_cloud_log(log, params, progress=progress)
+    else:
+        if is_mcap:
+            read = read_mcap_scans(path, scan_topic=params.scan_topic, **ranges, **topics)
+            log = read.log
+        else:
+            log = read_log(path, scan_topic=params.scan_topic, **ranges, **topics)
+        progress(0, log.n_scans)
+        result = classify_log(log, params, progress=progress)
+    if target.suffix.lower() == ".mcap":
+        if read is not None:
+            write_labelled_copy(path, target, read, result.labels, params_json=params.to_json())
+        else:
+            write_mcap_log(log, target, labels=result.labels, range_min_m=params.min_range_m,
+                           range_max_m=params.max_range_m, params_json=params.to_json())
+    else:
+        write_labels(target, result.labels, log.stamps, params.to_json())
+    return log, result
+
+
 def _classify_impl(logs: list[Path], output: Path, config: Optional[Path], quiet: bool, **flags: Any) -> None:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from .errors import DynslamError
-    from .io import read_log, write_labels
-    from .pipeline import classify_log
 
     try:
         params = _params(config, flags)
@@ -56,7 +96,7 @@ def _classify_impl(logs: list[Path], output: Path, config: Optional[Path], quiet
         except OSError as err:
             _fail(f"{output}: cannot create the output directory ({err.strerror})")
     elif output.is_dir():
-        _fail(f"{output}: is a directory; for one log the output is an .npz file")
+        _fail(f"{output}: is a directory; for one log the output is an .npz or .mcap file")
     failures = 0
     with Progress(
         TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
@@ -67,10 +107,9 @@ def _classify_impl(logs: list[Path], output: Path, config: Optional[Path], quiet
             task = bar.add_task(path.name, total=None)
             try:
                 t0 = time.perf_counter()
-                log = read_log(path, max_range_m=params.max_range_m, min_range_m=params.min_range_m)
-                bar.update(task, total=log.n_scans)
-                result = classify_log(log, params, progress=lambda done, total: bar.update(task, completed=done))
-                write_labels(target, result.labels, log.stamps, params.to_json())
+                log, result = _classify_one_log(
+                    path, target, params, lambda done, total: bar.update(task, completed=done, total=total)
+                )
             except DynslamError as err:
                 failures += 1
                 bar.console.print(f"error: {err}", markup=False, highlight=False, soft_wrap=True)
@@ -92,9 +131,9 @@ def _classify_signature() -> inspect.Signature:
 
     params = [
         inspect.Parameter("logs", inspect.Parameter.POSITIONAL_OR_KEYWORD, annotation=list[Path],
-                          default=typer.Argument(..., help="Log files (.log, .txt, .clf).", show_default=False)),
+                          default=typer.Argument(..., help="Log files (.log, .txt, .clf, .mcap).", show_default=False)),
         inspect.Parameter("output", inspect.Parameter.KEYWORD_ONLY, annotation=Path,
-                          default=typer.Option(..., "--output", "-o", help="Labels .npz (one log) or directory (several).")),
+                          default=typer.Option(..., "--output", "-o", help="Labels .npz or labelled .mcap (one log), or a directory of .npz (several).")),
         inspect.Parameter("config", inspect.Parameter.KEYWORD_ONLY, annotation=Optional[Path],
                           default=typer.Option(None, "--config", "-c", help="JSON or TOML file of parameters; flags override it.")),
         inspect.Parameter("quiet", inspect.Parameter.KEYWORD_ONLY, annotation=bool,
@@ -119,6 +158,14 @@ def classify(**kwargs: Any) -> None:
 
       dynslam classify logs/*.log -o labels/ --window 10 --delta0-m 0.08
 
+      dynslam classify run.mcap -o run.labelled.mcap --scan-topic /scan
+
+      dynslam classify lidar.mcap -o lidar.labels.npz --cloud-players 2048 --delta0-m 0.2
+
+    An .mcap output is a copy of the input plus [cyan]/scan/static[/cyan] and
+    [cyan]/scan/dynamic[/cyan] (LaserScan, the other beams +inf), or for point clouds
+    [cyan]<topic>/labelled[/cyan] (PointCloud2 with a label field).
+
     The .npz holds [cyan]labels[/cyan] int8 (n_scans, n_beams), [cyan]stamps[/cyan] float64
     and [cyan]params[/cyan] (the JSON of every parameter used).
     """
@@ -128,6 +175,43 @@ def classify(**kwargs: Any) -> None:
 
 classify.__signature__ = _classify_signature()  # type: ignore[attr-defined]
 app.command("classify")(classify)
+
+
+# ------------------------------------------------------------------------------ convert
+
+
+@app.command()
+def convert(
+    log: Path = typer.Argument(..., help="Input log (.log, .txt, .clf, .mcap).", show_default=False),
+    output: Path = typer.Argument(..., help="Output log (.mcap for ROS 2, .log for text).", show_default=False),
+    max_range_m: float = typer.Option(80.0, help="Ranges at or above this are no return (the LaserScan's range_max)."),
+    min_range_m: float = typer.Option(0.0, help="Ranges at or below this are no return (the LaserScan's range_min)."),
+    scan_topic: str = typer.Option("", help="MCAP input: the LaserScan topic ('' : the only one)."),
+    odom_topic: str = typer.Option("", help="MCAP input: Odometry or tf topic ('' : guessed)."),
+) -> None:
+    """Convert a laser log between formats, e.g. a text log to a ROS 2 MCAP.
+
+    [bold]Example[/bold]
+
+      dynslam convert robotdata1.log robotdata1.mcap
+
+    The MCAP holds /scan (sensor_msgs/LaserScan, no return as +inf), /odom
+    (nav_msgs/Odometry), /tf (odom -> base_link) and /tf_static (base_link -> laser).
+    """
+    from .errors import DynslamError
+    from .io import read_log, write_log
+    from .io.mcap import write_mcap_log
+
+    try:
+        data = read_log(log, max_range_m=max_range_m, min_range_m=min_range_m,
+                        scan_topic=scan_topic, odom_topic=odom_topic)
+        if output.suffix.lower() == ".mcap":
+            write_mcap_log(data, output, range_min_m=min_range_m, range_max_m=max_range_m)
+        else:
+            write_log(data, output)
+    except DynslamError as err:
+        _fail(str(err))
+    typer.echo(f"{log.name}: {data.n_scans} scans x {data.n_beams} beams -> {output}")
 
 
 # ------------------------------------------------------------------------------ demo

@@ -47,6 +47,36 @@ class Params:
     min_range_m: float = _field(
         0.0, "ranges at or below this are 'no return' (0 disables all but exact zeros)", static=True
     )
+    scan_topic: str = _field(
+        "", "MCAP: the sensor_msgs/LaserScan topic ('' picks the only one)", static=True
+    )
+    cloud_topic: str = _field(
+        "", "MCAP: the sensor_msgs/PointCloud2 topic ('' picks the only one)", static=True
+    )
+    odom_topic: str = _field(
+        "",
+        "MCAP: odometry, a nav_msgs/Odometry topic or a tf topic such as /tf ('' picks the only "
+        "Odometry topic, else /tf; point clouds with neither get KISS-ICP poses)",
+        static=True,
+    )
+    odom_frame: str = _field(
+        "", "MCAP: tf frame the poses are in ('' : 'odom' if on the sensor's tf chain, else its root)",
+        static=True,
+    )
+    # --- 3D point clouds -------------------------------------------------------------------
+    cloud_players: int = _field(
+        1024, "players per 3D scan: each cloud is voxel-downsampled to this many points", static=True
+    )
+    cloud_match_factor: int = _field(
+        4,
+        "each 3D scan also keeps this many times cloud_players points (a finer downsampling) as "
+        "association candidates, so that a static player finds a close match",
+        static=True,
+    )
+    icp_voxel_m: float = _field(
+        0.0, "KISS-ICP map voxel size for clouds without odometry (0: KISS-ICP's default, "
+        "max_range_m / 100)", static=True,
+    )
     # --- windows and association -----------------------------------------------------------
     window: int = _field(
         20, "t: scans compared with each reference scan (forward; backward at the log's end)",
@@ -95,7 +125,13 @@ class Params:
     )
     # --- execution -------------------------------------------------------------------------
     chunk_windows: int = _field(
-        128, "windows processed in one compiled batch (bounds memory)", static=True
+        128, "windows processed in one compiled batch at most (bounds memory)", static=True
+    )
+    chunk_memory_mb: int = _field(
+        1024,
+        "bound on the (players x players) arrays of one compiled batch, MiB; the batch shrinks "
+        "below chunk_windows when the windows are large (3D)",
+        static=True,
     )
 
     def __post_init__(self) -> None:
@@ -108,6 +144,10 @@ class Params:
             "window": self.window >= 1,
             "max_sweeps": self.max_sweeps >= 1,
             "chunk_windows": self.chunk_windows >= 1,
+            "chunk_memory_mb": self.chunk_memory_mb >= 1,
+            "cloud_players": self.cloud_players >= 1,
+            "cloud_match_factor": self.cloud_match_factor >= 1,
+            "icp_voxel_m": np.isfinite(self.icp_voxel_m) and self.icp_voxel_m >= 0,
             "gate_radius_m": np.isfinite(self.gate_radius_m) and self.gate_radius_m > 0,
             "delta0_m": np.isfinite(self.delta0_m) and self.delta0_m > 0,
             "delta_per_m": np.isfinite(self.delta_per_m) and self.delta_per_m >= 0,

@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 
-__all__ = ["LaserLog"]
+__all__ = ["LaserLog", "CloudLog"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,3 +70,49 @@ class LaserLog:
             laser_poses=self.laser_poses[s],
             stamps=self.stamps[s],
         )
+
+
+@dataclasses.dataclass(frozen=True)
+class CloudLog:
+    """A 3D point-cloud log in SI units, downsampled to a fixed number of points per scan.
+
+    Attributes:
+      points_m: (n_scans, n_points, 3) float32 points in the sensor frame, metres. The first
+        ``n_players`` of each scan are its players (the points that get labels); all of them
+        are association candidates when the scan is a companion of another.
+      valid: (n_scans, n_points) bool, False for padding (a scan with fewer points).
+      poses: (n_scans, 4, 4) float64 sensor poses in the odometry frame.
+      stamps: (n_scans,) float64 strictly increasing time stamps, seconds.
+      n_players: players per scan (<= n_points).
+      pose_source: where the poses came from ('odometry', 'tf', 'kiss-icp', ...).
+      source: where the log came from, for messages.
+    """
+
+    points_m: np.ndarray
+    valid: np.ndarray
+    poses: np.ndarray
+    stamps: np.ndarray
+    n_players: int
+    pose_source: str = "given"
+    source: str = "<memory>"
+
+    def __post_init__(self) -> None:
+        n_scans, n_points, dim = self.points_m.shape
+        if dim != 3:
+            raise ValueError(f"points_m has shape {self.points_m.shape}, expected (n_scans, n_points, 3)")
+        if self.valid.shape != (n_scans, n_points):
+            raise ValueError(f"valid has shape {self.valid.shape}, expected ({n_scans}, {n_points})")
+        if self.poses.shape != (n_scans, 4, 4):
+            raise ValueError(f"poses has shape {self.poses.shape}, expected ({n_scans}, 4, 4)")
+        if self.stamps.shape != (n_scans,):
+            raise ValueError(f"stamps has shape {self.stamps.shape}, expected ({n_scans},)")
+        if not 1 <= self.n_players <= n_points:
+            raise ValueError(f"n_players={self.n_players} must lie in [1, {n_points}]")
+
+    @property
+    def n_scans(self) -> int:
+        return self.points_m.shape[0]
+
+    def players(self) -> tuple[np.ndarray, np.ndarray]:
+        """(n_scans, n_players, 3) player points (sensor frame) and their (n_scans, n_players) validity."""
+        return self.points_m[:, : self.n_players], self.valid[:, : self.n_players]

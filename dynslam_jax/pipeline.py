@@ -11,14 +11,17 @@ import numpy as np
 
 from .config import NumericParams, Params
 from .core.energy import couplings
-from .core.features import WindowFeatures, window_features
-from .core.windows import WindowBatch, gather_windows, window_indices
+from .core.features import WindowFeatures, point_features, window_features
+from .core.windows import PointWindowBatch, WindowBatch, gather_point_windows, gather_windows, window_indices
 from .errors import ConfigError
-from .log import LaserLog
+from .log import CloudLog, LaserLog
 from .solvers import solve_couplings
 from .solvers.base import REGISTRY
 
-__all__ = ["Classification", "classify", "classify_log", "initial_labels", "classify_windows"]
+__all__ = [
+    "Classification", "classify", "classify_log", "classify_cloud_log", "initial_labels",
+    "classify_windows", "classify_point_windows", "chunk_for",
+]
 
 
 class Classification(NamedTuple):
@@ -50,6 +53,17 @@ def initial_labels(feats: WindowFeatures, mode: str, threshold) -> jnp.ndarray:
 def _classify_one(batch_row, angles, num: NumericParams, key, *, solver, max_iter, init, unmatched):
     ranges_ref, valid_ref, ranges_nbr, valid_nbr, rel_pose, travelled = batch_row
     feats = window_features(ranges_ref, valid_ref, ranges_nbr, valid_nbr, rel_pose, travelled, angles, num)
+    return _label_window(feats, valid_ref, num, key, solver=solver, max_iter=max_iter, init=init, unmatched=unmatched)
+
+
+def _classify_points_one(batch_row, num: NumericParams, key, *, solver, max_iter, init, unmatched):
+    q, q_valid, p, p_valid, travelled = batch_row
+    feats = point_features(q, q_valid, p, p_valid, travelled, num)
+    return _label_window(feats, q_valid, num, key, solver=solver, max_iter=max_iter, init=init, unmatched=unmatched)
+
+
+def _label_window(feats: WindowFeatures, valid_ref, num: NumericParams, key, *, solver, max_iter, init, unmatched):
+    """Couplings, initial labels and the solver for one window's features (2D or 3D)."""
     J = couplings(feats.propensity, feats.sizes, feats.player)
     x0 = initial_labels(feats, init, num.init_threshold)
     res = solve_couplings(J, feats.player, x0, feats.sizes, key, method=solver, max_iter=max_iter)
@@ -73,6 +87,29 @@ def classify_windows(batch: WindowBatch, angles, num: NumericParams, keys, *, so
     """
     fn = partial(_classify_one, solver=solver, max_iter=max_iter, init=init, unmatched=unmatched)
     return jax.vmap(fn, in_axes=(0, None, None, 0))(tuple(batch), angles, num, keys)
+
+
+@partial(jax.jit, static_argnames=("solver", "max_iter", "init", "unmatched"))
+def classify_point_windows(batch: PointWindowBatch, num: NumericParams, keys, *, solver, max_iter, init, unmatched):
+    """Labels of the reference players of a batch of 3D windows (:class:`PointWindowBatch`).
+
+    Returns labels (C, N) int8, energy (C,), iterations (C,), status (C,), n_players (C,).
+    """
+    fn = partial(_classify_points_one, solver=solver, max_iter=max_iter, init=init, unmatched=unmatched)
+    return jax.vmap(fn, in_axes=(0, None, 0))(tuple(batch), num, keys)
+
+
+#: (n, n) float32 arrays alive at once per window (propensity, its accumulator, couplings and
+#: their transpose, masks, the solver's copy), an upper bound read off the compiled programs.
+_NN_ARRAYS_PER_WINDOW = 8
+
+
+def chunk_for(n_players: int, params: Params) -> int:
+    """Windows per compiled batch: ``chunk_windows``, fewer when the (n, n) arrays of that
+    many windows would pass ``chunk_memory_mb``; at least one."""
+    per_window = _NN_ARRAYS_PER_WINDOW * 4 * n_players * n_players
+    fit = (params.chunk_memory_mb * 2**20) // per_window
+    return int(max(1, min(params.chunk_windows, fit)))
 
 
 def _chunk_size(n_windows: int, chunk_windows: int) -> int:
@@ -105,7 +142,7 @@ def classify_log(
         )
     ref, nbr = window_indices(log.n_scans, params.window)
     n = len(ref)
-    chunk = _chunk_size(n, params.chunk_windows)
+    chunk = _chunk_size(n, chunk_for(log.n_beams, params))
     angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
     num = params.numeric()
     keys = jax.random.split(jax.random.PRNGKey(seed), n)
@@ -133,3 +170,47 @@ def classify(log: LaserLog, params: Params | None = None, **overrides) -> np.nda
     """
     params = (params or Params()).replace(**overrides) if overrides else (params or Params())
     return classify_log(log, params).labels
+
+
+def classify_cloud_log(
+    log: CloudLog,
+    params: Params | None = None,
+    *,
+    progress: Callable[[int, int], None] | None = None,
+    seed: int = 0,
+) -> Classification:
+    """Classify the players of every scan of a 3D point-cloud log.
+
+    The same features, energy and solvers as for 2D scans, on 3D points: each scan's players
+    are associated with the points of its companion scans, moved into its frame by the poses.
+    Windows go in batches of :func:`chunk_for` (bounded by ``chunk_memory_mb``).
+
+    Returns:
+      :class:`Classification` with labels (n_scans, n_players) int8: 0 static, 1 dynamic,
+      -1 padding (a cloud with fewer points than players).
+    """
+    params = params or Params()
+    solver = REGISTRY[params.solver]
+    if solver.max_n is not None and log.n_players > solver.max_n:
+        raise ConfigError(
+            f"solver {params.solver!r} takes at most {solver.max_n} players; the clouds have {log.n_players}"
+        )
+    ref, nbr = window_indices(log.n_scans, params.window)
+    n = len(ref)
+    chunk = _chunk_size(n, chunk_for(log.n_players, params))
+    num = params.numeric()
+    keys = jax.random.split(jax.random.PRNGKey(seed), n)
+    static = dict(solver=params.solver, max_iter=params.max_sweeps, init=params.init, unmatched=params.unmatched)
+    outs = []
+    for start in range(0, n, chunk):
+        stop = min(start + chunk, n)
+        batch = gather_point_windows(log.points_m, log.valid, log.poses, log.n_players, ref[start:stop], nbr[start:stop], pad_to=chunk)
+        k = keys[start:stop]
+        if stop - start < chunk:
+            k = jnp.concatenate([k, jnp.zeros((chunk - (stop - start),) + k.shape[1:], k.dtype)])
+        res = classify_point_windows(batch, num, k, **static)
+        outs.append(tuple(np.asarray(a)[: stop - start] for a in res))
+        if progress is not None:
+            progress(stop, n)
+    labels, energy, iterations, status, n_players = (np.concatenate(x) for x in zip(*outs))
+    return Classification(labels, energy, iterations, status, n_players, params)

@@ -13,7 +13,10 @@ import numpy as np
 from ..errors import InputError
 from ..log import LaserLog
 
-__all__ = ["WindowBatch", "window_indices", "relative_poses", "path_length", "gather_windows"]
+__all__ = [
+    "WindowBatch", "PointWindowBatch", "window_indices", "relative_poses", "path_length",
+    "gather_windows", "gather_point_windows",
+]
 
 
 def window_indices(n_scans: int, window: int) -> tuple[np.ndarray, np.ndarray]:
@@ -106,4 +109,47 @@ def gather_windows(
             return np.concatenate([a, np.zeros((extra,) + a.shape[1:], a.dtype)])
 
         batch = WindowBatch(*(pad(a) for a in batch))
+    return batch
+
+
+class PointWindowBatch(NamedTuple):
+    """A batch of C windows of 3D points: N players per reference scan, t companions of M points."""
+
+    q: np.ndarray  # (C, N, 3) float32 reference players in the reference sensor frame, metres
+    q_valid: np.ndarray  # (C, N) bool
+    p: np.ndarray  # (C, t, M, 3) float32 companion points in the reference frame, metres
+    p_valid: np.ndarray  # (C, t, M) bool
+    travelled_m: np.ndarray  # (C, t) float32 distance travelled between reference and companion
+
+
+def gather_point_windows(
+    points: np.ndarray, valid: np.ndarray, poses: np.ndarray, n_players: int,
+    ref: np.ndarray, nbr: np.ndarray, *, pad_to: int | None = None,
+) -> PointWindowBatch:
+    """Gather windows of a point-cloud log, companions moved into the reference frame.
+
+    Args:
+      points: (S, M, 3) float32 points in each scan's sensor frame; the first ``n_players`` of
+        each scan are its players. valid: (S, M) bool.
+      poses: (S, 4, 4) float64 sensor poses in the odometry frame.
+      ref: (W,) reference indices; nbr: (W, t) companion indices.
+      pad_to: pad with empty windows (no valid point) to this many.
+    The rigid motions are applied in float64 (as :func:`relative_poses` does in 2D), so the
+    float32 points the compiled program sees are sensor-sized.
+    """
+    steps = np.linalg.norm(np.diff(poses[:, :3, 3], axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(steps)])
+    rel = np.linalg.inv(poses[ref])[:, None] @ poses[nbr]  # (W, t, 4, 4)
+    p = np.einsum("wtij,wtmj->wtmi", rel[..., :3, :3], points[nbr].astype(np.float64)) + rel[:, :, None, :3, 3]
+    batch = PointWindowBatch(
+        q=points[ref, :n_players],
+        q_valid=valid[ref, :n_players],
+        p=p.astype(np.float32),
+        p_valid=valid[nbr],
+        travelled_m=np.abs(cum[nbr] - cum[ref][:, None]).astype(np.float32),
+    )
+    n = len(ref)
+    if pad_to is not None and pad_to > n:
+        extra = pad_to - n
+        batch = PointWindowBatch(*(np.concatenate([a, np.zeros((extra,) + a.shape[1:], a.dtype)]) for a in batch))
     return batch

@@ -2,33 +2,78 @@
 
 from __future__ import annotations
 
+import inspect
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
-from ..errors import LogFormatError
+from ..errors import ConfigError, LogFormatError
 from ..log import LaserLog
 from .labels import LabelsFile, read_labels, write_labels
+from .mcap import read_mcap_log, write_mcap_log
 from .text import read_text_log, write_text_log
 
-__all__ = ["READERS", "read_log", "read_text_log", "write_text_log", "read_labels", "write_labels", "LabelsFile"]
+__all__ = [
+    "READERS",
+    "WRITERS",
+    "read_log",
+    "write_log",
+    "read_text_log",
+    "write_text_log",
+    "read_mcap_log",
+    "write_mcap_log",
+    "read_labels",
+    "write_labels",
+    "LabelsFile",
+]
 
 #: File extension -> reader. Each reader takes the path and keyword options
-#: ``max_range_m`` and ``min_range_m`` and returns a :class:`LaserLog`.
+#: ``max_range_m`` and ``min_range_m`` (and format-specific ones, e.g. ``scan_topic`` for
+#: MCAP) and returns a :class:`LaserLog`.
 READERS: dict[str, Callable[..., LaserLog]] = {
     ".log": read_text_log,
     ".txt": read_text_log,
     ".clf": read_text_log,
+    ".mcap": read_mcap_log,
+}
+
+#: File extension -> writer ``fn(log, path)`` of a :class:`LaserLog`.
+WRITERS: dict[str, Callable[..., None]] = {
+    ".log": write_text_log,
+    ".txt": write_text_log,
+    ".clf": write_text_log,
+    ".mcap": write_mcap_log,
 }
 
 
-def read_log(path: str | Path, *, max_range_m: float = 80.0, min_range_m: float = 0.0) -> LaserLog:
-    """Read a log of any supported format, picked by its extension."""
-    path = Path(path)
-    reader = READERS.get(path.suffix.lower())
-    if reader is None:
+def _format(path: Path, table: dict) -> Callable:
+    fn = table.get(path.suffix.lower())
+    if fn is None:
         raise LogFormatError(
-            path, f"unknown log format {path.suffix or '(no extension)'!r}; expected one of {', '.join(READERS)}"
+            path, f"unknown log format {path.suffix or '(no extension)'!r}; expected one of {', '.join(table)}"
         )
+    return fn
+
+
+def read_log(path: str | Path, *, max_range_m: float = 80.0, min_range_m: float = 0.0, **options: Any) -> LaserLog:
+    """Read a log of any supported format, picked by its extension.
+
+    ``options`` are format-specific (MCAP: ``scan_topic``, ``odom_topic``, ``odom_frame``);
+    ones that are None or '' mean "not given" and are dropped, so callers may pass every
+    option whatever the format. A given option the format does not take is a ConfigError.
+    """
+    path = Path(path)
+    reader = _format(path, READERS)
     if not path.exists():
         raise LogFormatError(path, "no such file")
-    return reader(path, max_range_m=max_range_m, min_range_m=min_range_m)
+    given = {k: v for k, v in options.items() if v not in (None, "")}
+    accepted = inspect.signature(reader).parameters
+    unknown = sorted(set(given) - set(accepted))
+    if unknown:
+        raise ConfigError(f"{path}: option {unknown[0]} does not apply to {path.suffix} logs")
+    return reader(path, max_range_m=max_range_m, min_range_m=min_range_m, **given)
+
+
+def write_log(log: LaserLog, path: str | Path, **options: Any) -> None:
+    """Write ``log`` in the format its extension names (``.log`` text, ``.mcap`` ROS 2)."""
+    path = Path(path)
+    _format(path, WRITERS)(log, path, **options)
