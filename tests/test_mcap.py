@@ -73,7 +73,7 @@ def test_text_to_mcap_round_trip_and_labelled_copy(text_log, tmp_path):
     times = [t for _, t, _ in msgs]
     assert times == sorted(times)  # log-time order
     topics = [t for t, _, _ in msgs]
-    assert [m for m in msgs if m[0] not in ("/scan/static", "/scan/dynamic")].__len__() == len(orig)
+    assert len([m for m in msgs if m[0] not in ("/scan/static", "/scan/dynamic")]) == len(orig)
     static = np.array([d.ranges for t, _, d in msgs if t == "/scan/static"], np.float32)
     dynamic = np.array([d.ranges for t, _, d in msgs if t == "/scan/dynamic"], np.float32)
     assert topics.count("/scan") == static.shape[0] == dynamic.shape[0] == a.n_scans
