@@ -11,15 +11,18 @@ import numpy as np
 
 from .config import NumericParams, Params
 from .core.energy import couplings
-from .core.features import WindowFeatures, window_features
+from .core.features import WindowFeatures, point_features, window_features
 from .core.projective import projective_features
-from .core.windows import WindowBatch, gather_windows, window_indices
+from .core.windows import PointWindowBatch, WindowBatch, gather_point_windows, gather_windows, window_indices
 from .errors import ConfigError
-from .log import LaserLog
+from .log import CloudLog, LaserLog
 from .solvers import solve_couplings
 from .solvers.base import REGISTRY
 
-__all__ = ["Classification", "classify", "classify_log", "initial_labels", "classify_windows"]
+__all__ = [
+    "Classification", "classify", "classify_log", "classify_cloud_log", "initial_labels",
+    "classify_windows", "classify_point_windows", "chunk_for", "label_window", "static_options",
+]
 
 
 class Classification(NamedTuple):
@@ -49,16 +52,19 @@ def initial_labels(feats: WindowFeatures, mode: str, threshold) -> jnp.ndarray:
 
 
 def window_features_for(batch_row, angles, num: NumericParams, *, association, search_beams, align_iterations):
-    """Features of one window by the association the parameters name."""
+    """Features of one 2D window by the association the parameters name."""
     if association == "projective":
         return projective_features(*batch_row, angles, num, search_beams=search_beams,
                                    align_iterations=align_iterations)
     return window_features(*batch_row, angles, num)
 
 
-def _classify_one(batch_row, angles, num: NumericParams, key, *, solver, max_iter, init, unmatched, static_group, **assoc):
-    ranges_ref, valid_ref = batch_row[0], batch_row[1]
-    feats = window_features_for(batch_row, angles, num, **assoc)
+def label_window(feats: WindowFeatures, valid_ref, num: NumericParams, key, *, solver, max_iter, init,
+                 unmatched, static_group):
+    """Couplings, initial labels and the solver for one window's features (2D or 3D).
+
+    Returns labels (n,) int8 of the reference points, energy, iterations, status, players.
+    """
     J = couplings(feats.propensity, feats.sizes, feats.player)
     x0 = initial_labels(feats, init, num.init_threshold)
     # the group with the larger mean of this score is the static one
@@ -69,32 +75,68 @@ def _classify_one(batch_row, angles, num: NumericParams, key, *, solver, max_ite
     return labels.astype(jnp.int8), res.energy, res.iterations, res.status, jnp.sum(feats.player, dtype=jnp.int32)
 
 
-_STATIC = ("solver", "max_iter", "init", "unmatched", "static_group", "association", "search_beams", "align_iterations")
+_SOLVE = ("solver", "max_iter", "init", "unmatched", "static_group")
+_ASSOC = ("association", "search_beams", "align_iterations")
 
 
 def static_options(params: Params) -> dict:
     """The static (compiled-in) options of :func:`classify_windows` from ``params``."""
     return dict(solver=params.solver, max_iter=params.max_sweeps, init=params.init, unmatched=params.unmatched,
-                static_group=params.static_group,
-                association=params.association, search_beams=params.search_beams,
-                align_iterations=params.align_iterations)
+                static_group=params.static_group, association=params.association,
+                search_beams=params.search_beams, align_iterations=params.align_iterations)
 
 
-@partial(jax.jit, static_argnames=_STATIC)
+@partial(jax.jit, static_argnames=_SOLVE + _ASSOC)
 def classify_windows(batch: WindowBatch, angles, num: NumericParams, keys, **static):
-    """Labels of the reference beams of a batch of windows (compiled once per shape).
+    """Labels of the reference beams of a batch of 2D windows (compiled once per shape).
 
     Args:
       batch: a :class:`WindowBatch` of C windows.
       angles: (B,) beam angles, radians.
       num: numeric parameters, float32 scalars (traced: changing them does not recompile).
       keys: (C, 2) PRNG keys, one per window.
+      static: :func:`static_options`.
 
     Returns:
       labels (C, B) int8, energy (C,), iterations (C,), status (C,), n_players (C,).
     """
-    fn = partial(_classify_one, **static)
-    return jax.vmap(fn, in_axes=(0, None, None, 0))(tuple(batch), angles, num, keys)
+    assoc = {k: static.pop(k) for k in _ASSOC}
+
+    def one(row, key):
+        feats = window_features_for(row, angles, num, **assoc)
+        return label_window(feats, row[1], num, key, **static)
+
+    return jax.vmap(one)(tuple(batch), keys)
+
+
+@partial(jax.jit, static_argnames=_SOLVE + _ASSOC)
+def classify_point_windows(batch: PointWindowBatch, num: NumericParams, keys, **static):
+    """Labels of the reference players of a batch of 3D windows (:class:`PointWindowBatch`);
+    the association options do not apply (nearest point).
+
+    Returns labels (C, N) int8, energy (C,), iterations (C,), status (C,), n_players (C,).
+    """
+    for k in _ASSOC:
+        static.pop(k)
+
+    def one(row, key):
+        q, q_valid, p, p_valid, travelled = row
+        return label_window(point_features(q, q_valid, p, p_valid, travelled, num), q_valid, num, key, **static)
+
+    return jax.vmap(one)(tuple(batch), keys)
+
+
+#: (n, n) float32 arrays alive at once per window (propensity, its accumulator, couplings and
+#: their transpose, masks, the solver's copy), an upper bound read off the compiled programs.
+_NN_ARRAYS_PER_WINDOW = 8
+
+
+def chunk_for(n_players: int, params: Params) -> int:
+    """Windows per compiled batch: ``chunk_windows``, fewer when the (n, n) arrays of that
+    many windows would pass ``chunk_memory_mb``; at least one."""
+    per_window = _NN_ARRAYS_PER_WINDOW * 4 * n_players * n_players
+    fit = (params.chunk_memory_mb * 2**20) // per_window
+    return int(max(1, min(params.chunk_windows, fit)))
 
 
 def _chunk_size(n_windows: int, chunk_windows: int) -> int:
@@ -104,6 +146,29 @@ def _chunk_size(n_windows: int, chunk_windows: int) -> int:
     while size < min(n_windows, chunk_windows):
         size *= 2
     return min(size, chunk_windows)
+
+
+def _check_solver(params: Params, n_players: int) -> None:
+    solver = REGISTRY[params.solver]
+    if solver.max_n is not None and n_players > solver.max_n:
+        raise ConfigError(f"solver {params.solver!r} takes at most {solver.max_n} players; the log has {n_players}")
+
+
+def _run_chunks(n: int, chunk: int, seed: int, run: Callable, progress) -> tuple[np.ndarray, ...]:
+    """Run ``run(start, stop, keys)`` over windows in chunks of ``chunk`` (keys padded to the
+    chunk) and concatenate the first ``stop - start`` rows of each output."""
+    keys = jax.random.split(jax.random.PRNGKey(seed), n)
+    outs = []
+    for start in range(0, n, chunk):
+        stop = min(start + chunk, n)
+        k = keys[start:stop]
+        if stop - start < chunk:
+            k = jnp.concatenate([k, jnp.zeros((chunk - (stop - start),) + k.shape[1:], k.dtype)])
+        res = run(start, stop, k)
+        outs.append(tuple(np.asarray(a)[: stop - start] for a in res))
+        if progress is not None:
+            progress(stop, n)
+    return tuple(np.concatenate(x) for x in zip(*outs))
 
 
 def classify_log(
@@ -120,32 +185,22 @@ def classify_log(
     ``progress(done, total)`` is called after each chunk, with scans as the unit.
     """
     params = params or Params()
-    solver = REGISTRY[params.solver]
-    if solver.max_n is not None and log.n_beams > solver.max_n:
-        raise ConfigError(
-            f"solver {params.solver!r} takes at most {solver.max_n} players; the log has {log.n_beams} beams"
-        )
+    _check_solver(params, log.n_beams)
+    if params.association == "projective":
+        steps = np.diff(log.beam_angles_rad)
+        if len(steps) and (np.any(steps <= 0) or np.ptp(steps) > 1e-6):
+            raise ConfigError(f"{log.source}: association 'projective' needs evenly spaced, ascending beam angles")
     ref, nbr = window_indices(log.n_scans, params.window)
-    n = len(ref)
-    chunk = _chunk_size(n, params.chunk_windows)
+    chunk = _chunk_size(len(ref), chunk_for(log.n_beams, params))
     angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
-    num = params.numeric()
-    keys = jax.random.split(jax.random.PRNGKey(seed), n)
-    static = static_options(params)
+    num, static = params.numeric(), static_options(params)
 
-    outs = []
-    for start in range(0, n, chunk):
-        stop = min(start + chunk, n)
+    def run(start, stop, keys):
         batch = gather_windows(log, ref[start:stop], nbr[start:stop], pad_to=chunk)
-        k = keys[start:stop]
-        if stop - start < chunk:
-            k = jnp.concatenate([k, jnp.zeros((chunk - (stop - start),) + k.shape[1:], k.dtype)])
-        res = classify_windows(batch, angles, num, k, **static)
-        outs.append(tuple(np.asarray(a)[: stop - start] for a in res))
-        if progress is not None:
-            progress(stop, n)
-    labels, energy, iterations, status, n_players = (np.concatenate(x) for x in zip(*outs))
-    return Classification(labels, energy, iterations, status, n_players, params)
+        return classify_windows(batch, angles, num, keys, **static)
+
+    out = _run_chunks(len(ref), chunk, seed, run, progress)
+    return Classification(*out, params)
 
 
 def classify(log: LaserLog, params: Params | None = None, **overrides) -> np.ndarray:
@@ -155,3 +210,35 @@ def classify(log: LaserLog, params: Params | None = None, **overrides) -> np.nda
     """
     params = (params or Params()).replace(**overrides) if overrides else (params or Params())
     return classify_log(log, params).labels
+
+
+def classify_cloud_log(
+    log: CloudLog,
+    params: Params | None = None,
+    *,
+    progress: Callable[[int, int], None] | None = None,
+    seed: int = 0,
+) -> Classification:
+    """Classify the players of every scan of a 3D point-cloud log.
+
+    The same features, energy and solvers as for 2D scans, on 3D points: each scan's players
+    are associated with the points of its companion scans, moved into its frame by the poses.
+    Windows go in batches of :func:`chunk_for` (bounded by ``chunk_memory_mb``).
+
+    Returns:
+      :class:`Classification` with labels (n_scans, n_players) int8: 0 static, 1 dynamic,
+      -1 padding (a cloud with fewer points than players).
+    """
+    params = params or Params()
+    _check_solver(params, log.n_players)
+    ref, nbr = window_indices(log.n_scans, params.window)
+    chunk = _chunk_size(len(ref), chunk_for(log.n_players, params))
+    num, static = params.numeric(), static_options(params)
+
+    def run(start, stop, keys):
+        batch = gather_point_windows(log.points_m, log.valid, log.poses, log.n_players, ref[start:stop],
+                                     nbr[start:stop], pad_to=chunk)
+        return classify_point_windows(batch, num, keys, **static)
+
+    out = _run_chunks(len(ref), chunk, seed, run, progress)
+    return Classification(*out, params)

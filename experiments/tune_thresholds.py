@@ -30,7 +30,7 @@ import numpy as np
 from dynslam_jax.config import Params
 from dynslam_jax.core.windows import WindowBatch, gather_windows, window_indices
 from dynslam_jax.metrics import score
-from dynslam_jax.pipeline import classify_log, classify_windows
+from dynslam_jax.pipeline import static_options, classify_log, classify_windows
 from dynslam_jax.sim import SCENES, make_scene
 from dynslam_jax.tune import DEFAULT_TUNED, concat_windows, prepare_windows, tune
 
@@ -64,7 +64,7 @@ def grid_search(scenes, params: Params, levels: int, n_windows: int, seed: int):
     truth = np.stack(truths)
     angles = jnp.asarray(scenes[0].log.beam_angles_rad, jnp.float32)
     keys = jax.random.split(jax.random.PRNGKey(0), n_windows)
-    static = dict(solver=params.solver, max_iter=params.max_sweeps, init=params.init, unmatched=params.unmatched)
+    static = static_options(params)
     axes = {k: v[:levels] if levels < len(v) else v for k, v in GRID.items()}
     best, best_aa = params, -1.0
     for values in itertools.product(*axes.values()):

@@ -5,9 +5,11 @@ from .demo import Scene, demo_scene
 from .io import write_scene
 from .raycast import cast_boxes, cast_circles, cast_segments
 from .scenes import SCENES, make_scene, scene_params
+from .scene3d import Scene3D, box_scene_3d
 from .world import Mover, OdometryNoise, Sensor, World, odometry, simulate
 
 __all__ = [
     "Scene", "demo_scene", "cast_circles", "cast_segments", "cast_boxes", "SCENES", "make_scene",
     "scene_params", "simulate", "World", "Mover", "Sensor", "OdometryNoise", "odometry", "write_scene",
+    "Scene3D", "box_scene_3d",
 ]
