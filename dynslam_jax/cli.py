@@ -25,10 +25,10 @@ def _fail(message: str) -> None:
     raise typer.Exit(1)
 
 
-def _params(config: Optional[Path], flags: dict[str, Any]):
+def _params(config: Optional[Path], flags: dict[str, Any], *, default=None):
     from .config import Params
 
-    base = Params.from_file(config) if config else Params()
+    base = Params.from_file(config) if config else (default or Params())
     given = {k: v for k, v in flags.items() if v is not None}
     return base.replace(**given) if given else base
 
@@ -378,10 +378,12 @@ def tune(
       dynslam tune -o tuned.json --steps 80 && dynslam classify run.log -o run.npz --config tuned.json
     """
     from .errors import DynslamError
+    from .config import Params
     from .tune import scene_windows, tune as run_tune, write_params
 
     try:
-        base = _params(config, {})
+        # the surrogate models the paper's nearest-endpoint association: tune that configuration
+        base = _params(config, {}, default=Params.paper())
         seed_list = [int(s) for s in seeds.split(",") if s.strip()]
         scene_list = [s.strip() for s in scenes.split(",") if s.strip()]
         name_list = tuple(n.strip() for n in names.split(",") if n.strip())

@@ -85,11 +85,18 @@ class Params:
         20, "t: scans compared with each reference scan (forward; backward at the log's end)",
         static=True,
     )
+    window_placement: str = _field(
+        "centered",
+        "companions of scan k: 'forward', the next t scans (the paper; backward at the log's "
+        "end), or 'centered', t/2 before and t/2 after",
+        static=True,
+        choices=("forward", "centered"),
+    )
     gate_radius_m: float = _field(
         1.0, "nearest neighbours farther than this are no match", static=False
     )
     association: str = _field(
-        "nearest",
+        "projective",
         "'nearest': the paper's nearest endpoint in the companion scan; 'projective': "
         "point-to-line distance to the companion beams around the point's bearing, with "
         "visibility (field of view, occlusion) and saturation at the gate",
@@ -102,8 +109,12 @@ class Params:
     edge_max_m: float = _field(
         1.0, "projective: longest edge between consecutive endpoints taken as one surface", static=False
     )
+    edge_per_range: float = _field(
+        0.5, "projective: longest edge grows by this many metres per metre of range (grazing walls)",
+        static=False,
+    )
     occlusion_margin_m: float = _field(
-        0.3, "projective: a return this much in front of a point hides it", static=False
+        0.1, "projective: a return this much in front of a point hides it", static=False
     )
     align_iterations: int = _field(
         0, "projective: Gauss-Newton steps of robust point-to-line ICP correcting each "
@@ -113,7 +124,7 @@ class Params:
         0.1, "alignment: scale of the Geman-McClure kernel on point-to-line residuals", static=False
     )
     unmatched: str = _field(
-        "dynamic",
+        "static",
         "label of a valid beam that is not a player (no match in some scan of its window); "
         "'dynamic' is the report's conservative policy",
         static=True,
@@ -121,13 +132,13 @@ class Params:
     )
     # --- features --------------------------------------------------------------------------
     delta0_m: float = _field(
-        0.05, "delta: pose-and-range uncertainty at zero distance travelled", static=False
+        0.03, "delta: pose-and-range uncertainty at zero distance travelled", static=False
     )
     delta_per_m: float = _field(
         0.01, "growth of delta per metre travelled between the two scans (m/m)", static=False
     )
     delta_per_range: float = _field(
-        0.0, "projective: growth of delta per metre of the point's range (m/m)", static=False
+        0.01, "projective: growth of delta per metre of the point's range (m/m)", static=False
     )
     sigma_min: float = _field(
         1e-3,
@@ -163,7 +174,7 @@ class Params:
         "icm", "energy minimiser, one of dynslam_jax.SOLVERS", static=True
     )
     static_group: str = _field(
-        "size",
+        "displacement",
         "which of the two groups is static: 'size', the larger mean size (the report), or "
         "'displacement', the smaller mean normalised displacement",
         static=True,
@@ -248,6 +259,7 @@ class Params:
             "delta_per_m": np.isfinite(self.delta_per_m) and self.delta_per_m >= 0,
             "sigma_min": np.isfinite(self.sigma_min) and self.sigma_min > 0,
             "search_beams": self.search_beams >= 0,
+            "edge_per_range": np.isfinite(self.edge_per_range) and self.edge_per_range >= 0,
             "min_observed": np.isfinite(self.min_observed) and self.min_observed >= 1,
             "align_iterations": self.align_iterations >= 0,
             "edge_max_m": np.isfinite(self.edge_max_m) and self.edge_max_m > 0,
@@ -287,6 +299,15 @@ class Params:
             (f.name, f.default, f.metadata["static"], f.metadata["doc"])
             for f in dataclasses.fields(cls)
         ]
+
+    @classmethod
+    def paper(cls, **changes: Any) -> "Params":
+        """The paper-faithful configuration (the report's choices where the paper is silent):
+        forward windows, nearest-endpoint association, unmatched beams dynamic, the static
+        group of larger mean size, delta = 5 cm + 1 cm per metre travelled."""
+        base = dict(association="nearest", window_placement="forward", static_group="size",
+                    unmatched="dynamic", delta0_m=0.05, delta_per_range=0.0)
+        return cls(**{**base, **changes})
 
     def numeric(self) -> "NumericParams":
         """The numeric parameters as float32 arrays, for the compiled program."""
@@ -356,6 +377,7 @@ class NumericParams(NamedTuple):
     sigma_min: Any  # () unitless (normalised displacement)
     init_threshold: Any  # () unitless (multiples of delta)
     edge_max_m: Any  # () metres
+    edge_per_range: Any  # () metres per metre of range
     occlusion_margin_m: Any  # () metres
     align_kernel_m: Any  # () metres
     delta_per_range: Any  # () metres per metre of range

@@ -190,7 +190,7 @@ def classify_log(
         steps = np.diff(log.beam_angles_rad)
         if len(steps) and (np.any(steps <= 0) or np.ptp(steps) > 1e-6):
             raise ConfigError(f"{log.source}: association 'projective' needs evenly spaced, ascending beam angles")
-    ref, nbr = window_indices(log.n_scans, params.window)
+    ref, nbr = window_indices(log.n_scans, params.window, params.window_placement)
     chunk = _chunk_size(len(ref), chunk_for(log.n_beams, params))
     angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
     num, static = params.numeric(), static_options(params)
@@ -231,7 +231,7 @@ def classify_cloud_log(
     """
     params = params or Params()
     _check_solver(params, log.n_players)
-    ref, nbr = window_indices(log.n_scans, params.window)
+    ref, nbr = window_indices(log.n_scans, params.window, params.window_placement)
     chunk = _chunk_size(len(ref), chunk_for(log.n_players, params))
     num, static = params.numeric(), static_options(params)
 

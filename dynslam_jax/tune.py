@@ -232,9 +232,11 @@ def tune(
     """Adam on the surrogate's loss over random batches of ``batch`` training windows.
 
     ``callback(step, loss, values)`` is called after each step (for progress). Returns the
-    parameters of the last step (clipped into their valid ranges by :class:`Params`).
+    parameters of the last step (clipped into their valid ranges by :class:`Params`). The
+    surrogate models the nearest-endpoint association, so the default start is
+    :meth:`Params.paper`.
     """
-    params = params or Params()
+    params = params or Params.paper()
     unknown = set(names) - set(TUNABLE)
     if unknown:
         raise ConfigError(f"cannot tune {', '.join(sorted(unknown))}; tunable: {', '.join(TUNABLE)}")

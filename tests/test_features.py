@@ -16,7 +16,7 @@ from dynslam_jax.sim import cast_circles, cast_segments
 
 from .reference import icm_reference, window_reference
 
-P0 = Params()
+P0 = Params.paper()  # the numpy reference implements the paper's formulas
 
 
 def _features_jax(log, refs, params=P0):
@@ -48,7 +48,7 @@ def test_features_match_numpy_reference(real_logs, name, refs):
 def test_pipeline_labels_match_numpy_reference(real_logs):
     log = real_logs["robotdata1.log"].slice(0, 120)
     refs = [0, 40, 119]
-    got = classify(log)
+    got = classify(log, P0)
     _, nbr = window_indices(log.n_scans, P0.window)
     for k in refs:
         player, d, sizes, P = window_reference(
@@ -75,7 +75,10 @@ def test_vmapped_batch_equals_loop_over_windows(real_logs):
         np.testing.assert_allclose(np.asarray(f.d), np.asarray(batched.d[w]), rtol=1e-6, atol=1e-6)
         np.testing.assert_allclose(np.asarray(f.propensity), np.asarray(batched.propensity[w]), rtol=1e-6, atol=1e-6)
     # and the chunked pipeline gives the same labels whatever the chunk size
-    a = classify(log, chunk_windows=8)
+    a = classify(log, P0, chunk_windows=8)
+    b = classify(log, P0, chunk_windows=64)
+    np.testing.assert_array_equal(a, b)
+    a = classify(log, chunk_windows=8)  # the defaults (projective association) too
     b = classify(log, chunk_windows=64)
     np.testing.assert_array_equal(a, b)
 
@@ -102,7 +105,7 @@ def _moving_point_log(n_scans=8, step_m=0.3, noise_m=0.0, seed=0):
 def test_hand_made_window_moving_point_is_dynamic(noise_m):
     log, mover = _moving_point_log(noise_m=noise_m)
     # gate wide enough that the mover is a player: the energy, not the policy, decides
-    labels = classify(log, window=5, gate_radius_m=3.0, unmatched="static")
+    labels = classify(log, Params.paper(), window=5, gate_radius_m=3.0, unmatched="static")
     assert mover[0].sum() >= 1
     assert np.all(labels[0][mover[0]] == 1)
     wall = log.valid[0] & ~mover[0]

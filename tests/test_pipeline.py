@@ -48,7 +48,7 @@ def test_one_compilation_per_shape(real_logs):
     classify_log(real_logs["run_1.log"].slice(0, 77), params.replace(delta0_m=0.08, gate_radius_m=0.7, init_threshold=1.5))
     assert classify_windows._cache_size() == before
     # a static parameter does compile anew
-    classify_log(log.slice(0, 100), params.replace(unmatched="static"))
+    classify_log(log.slice(0, 100), params.replace(init="paper"))
     assert classify_windows._cache_size() == before + 1
 
 

@@ -91,7 +91,7 @@ def test_soft_features_approach_the_hard_ones():
 
 def test_a_few_adam_steps_lower_the_loss(tmp_path):
     _, w = _small_batch()
-    params = Params(window=5)
+    params = Params.paper(window=5)
     full = tuple(jnp.asarray(a) for a in w)
     loss = jax.jit(lambda th, p: batch_loss(th, full, p, Softness()), static_argnums=1)
     names = ("gate_radius_m", "delta0_m", "delta_per_m", "sigma_min", "init_threshold")

@@ -61,6 +61,7 @@ def local_match(
     search_beams: int,
     edge_max_m,
     occlusion_margin_m,
+    edge_per_range=0.0,
 ) -> ProjectiveMatch:
     """Match points qc (n, 2), given in a companion's laser frame, against that companion.
 
@@ -69,7 +70,8 @@ def local_match(
       ranges, valid: (m,) the companion scan; angles (m,) its beam angles, ascending and
         evenly spaced (checked by the pipeline).
       search_beams: K, beams examined on either side of the bearing (static).
-      edge_max_m: longest edge between consecutive endpoints treated as one surface.
+      edge_max_m: longest edge between consecutive endpoints treated as one surface, plus
+        ``edge_per_range`` times the mean range of its two endpoints.
       occlusion_margin_m: a return this much in front of the point means it is hidden.
     """
     m = ranges.shape[0]
@@ -82,45 +84,49 @@ def local_match(
     in_fov = (pos >= -0.5) & (pos <= m - 0.5)
     b = jnp.clip(jnp.floor(pos).astype(jnp.int32), 0, m - 1)
 
-    # Rows of a table hold beams b-K-1 .. b+K+1 (x, y, range; +inf where no return): one
-    # gather of a short row per point (gathering each candidate separately is ~10x slower
-    # on CPU). Segments join consecutive beams of a row.
-    n_b = 2 * search_beams + 3
-    feat = jnp.stack([p[:, 0], p[:, 1], jnp.where(valid, ranges.astype(dtype), jnp.inf)], axis=-1)  # (m, 3)
-    pad = jnp.broadcast_to(jnp.asarray([0.0, 0.0, jnp.inf], dtype), (search_beams + 1, 3))
-    padded = jnp.concatenate([pad, feat, pad])
-    table = jnp.concatenate([padded[o : o + m] for o in range(n_b)], axis=1)  # (m, n_b * 3)
-    rows = table[b].reshape(qc.shape[0], n_b, 3)
-    pts, r_beam = rows[..., 0:2], rows[..., 2]
-    ok_pt = jnp.isfinite(r_beam)
-    a, e = pts[:, :-1], pts[:, 1:] - pts[:, :-1]  # (n, n_b - 1, 2) segments
-    len2 = jnp.sum(e * e, axis=-1)
-    ok_seg = ok_pt[:, :-1] & ok_pt[:, 1:] & (len2 <= edge_max_m * edge_max_m) & (len2 > 0)
-    inv_len2 = jnp.where(ok_seg, 1.0 / jnp.where(ok_seg, len2, 1.0), 0.0)
-    n_off = n_b - 1
-    rel = qc[:, None, :] - a
-    u = jnp.clip(jnp.sum(rel * e, axis=-1) * inv_len2, 0.0, 1.0)
-    foot_seg = a + u[..., None] * e
-    d2_seg = jnp.where(ok_seg, jnp.sum((qc[:, None, :] - foot_seg) ** 2, axis=-1), jnp.inf)
-    d2_pt = jnp.where(ok_pt[:, :-1], jnp.sum(rel * rel, axis=-1), jnp.inf)
-    d2 = jnp.concatenate([d2_seg, d2_pt], axis=1)  # (n, 2 n_off)
-    k = jnp.argmin(d2, axis=1)
-    best = jnp.min(d2, axis=1)
-    is_line = k < n_off
-    kk = jnp.where(is_line, k, k - n_off)
-    pick = jax.nn.one_hot(kk, n_off, dtype=dtype)  # (n, n_off): select without a gather
-    a_best = jnp.sum(pick[..., None] * a, axis=1)
-    e_best = jnp.sum(pick[..., None] * e, axis=1)
-    f_best = jnp.sum(pick[..., None] * foot_seg, axis=1)
-    foot = jnp.where(is_line[:, None], f_best, a_best)
-    e_norm = jnp.sqrt(jnp.sum(e_best * e_best, axis=-1, keepdims=True))
-    normal = jnp.where(
-        is_line[:, None], jnp.stack([-e_best[:, 1], e_best[:, 0]], axis=-1) / jnp.maximum(e_norm, 1e-9), 0.0
-    )
-    # occlusion: the beam nearest in angle (b, or b+1: column K+1 or K+2 of the rows) returned
-    # clearly in front of the point
+    # Candidates are the beams b-K-1 .. b+K+1 and the segments joining consecutive ones.
+    # Each candidate is an (n,) gather and the running minimum stays on (n,) arrays: XLA
+    # vectorises those; (n, candidates, 2) arrays with tiny minor axes run ~5x slower on CPU.
+    x, y = p[:, 0], p[:, 1]
+    r_in = jnp.where(valid, ranges.astype(dtype), jnp.inf)
+    qx, qy = qc[:, 0], qc[:, 1]
+    inf = jnp.full(qx.shape, jnp.inf, dtype)
+    zero = jnp.zeros(qx.shape, dtype)
+    best, fx, fy, nx, ny = inf, zero, zero, zero, zero
+    is_line = jnp.zeros(qx.shape, bool)
+    prev = None
+    r_cols = {}
+    for o in range(-search_beams - 1, search_beams + 2):
+        j = jnp.clip(b + o, 0, m - 1)
+        inside = (b + o >= 0) & (b + o <= m - 1)
+        cx, cy, cr = x[j], y[j], jnp.where(inside, r_in[j], jnp.inf)
+        r_cols[o] = cr
+        ok = jnp.isfinite(cr)
+        d2 = jnp.where(ok, (qx - cx) ** 2 + (qy - cy) ** 2, jnp.inf)  # the point itself
+        take = d2 < best
+        best, fx, fy = jnp.where(take, d2, best), jnp.where(take, cx, fx), jnp.where(take, cy, fy)
+        nx, ny, is_line = jnp.where(take, 0.0, nx), jnp.where(take, 0.0, ny), is_line & ~take
+        if prev is not None:  # the segment from the previous candidate to this one
+            px, py, pr, pok = prev
+            ex, ey = cx - px, cy - py
+            len2 = ex * ex + ey * ey
+            longest = edge_max_m + edge_per_range * 0.5 * (pr + cr)
+            seg_ok = pok & ok & (len2 <= longest * longest) & (len2 > 0)
+            inv = jnp.where(seg_ok, 1.0 / jnp.where(seg_ok, len2, 1.0), 0.0)
+            u = jnp.clip(((qx - px) * ex + (qy - py) * ey) * inv, 0.0, 1.0)
+            sx, sy = px + u * ex, py + u * ey
+            d2 = jnp.where(seg_ok, (qx - sx) ** 2 + (qy - sy) ** 2, jnp.inf)
+            take = d2 < best
+            norm = jnp.sqrt(jnp.where(seg_ok, len2, 1.0))
+            best, fx, fy = jnp.where(take, d2, best), jnp.where(take, sx, fx), jnp.where(take, sy, fy)
+            nx, ny = jnp.where(take, -ey / norm, nx), jnp.where(take, ex / norm, ny)
+            is_line = is_line | take
+        prev = (cx, cy, cr, ok)
+    foot = jnp.stack([fx, fy], axis=-1)
+    normal = jnp.stack([nx, ny], axis=-1)
+    # occlusion: the beam nearest in angle (b or b+1) returned clearly in front of the point
     frac = pos - jnp.floor(pos)
-    r_near = jnp.where(frac < 0.5, r_beam[:, search_beams + 1], r_beam[:, search_beams + 2])
+    r_near = jnp.where(frac < 0.5, r_cols[0], r_cols[1])
     occluded = r_near < rho - occlusion_margin_m
     dist = jnp.where(q_valid, jnp.sqrt(best), jnp.inf)
     return ProjectiveMatch(dist, normal, foot, is_line, q_valid & in_fov & ~occluded)
@@ -140,6 +146,7 @@ def align_companion(
     occlusion_margin_m,
     kernel_m,
     gate_m,
+    edge_per_range=0.0,
 ) -> jnp.ndarray:
     """Refine a companion's pose (3,) in the reference frame by robust point-to-line ICP.
 
@@ -153,7 +160,8 @@ def align_companion(
     def step(pose, _):
         qc = to_companion(q, pose)
         mt = local_match(qc, q_valid, ranges, valid, angles, search_beams=search_beams,
-                         edge_max_m=edge_max_m, occlusion_margin_m=occlusion_margin_m)
+                         edge_max_m=edge_max_m, occlusion_margin_m=occlusion_margin_m,
+                         edge_per_range=edge_per_range)
         use = mt.is_line & mt.visible & (mt.dist <= gate_m)
         r = jnp.sum(mt.normal * (qc - mt.foot), axis=-1)  # signed point-to-line residual
         w = jnp.where(use, 1.0 / (1.0 + (r / kernel_m) ** 2) ** 2, 0.0)
@@ -197,7 +205,8 @@ def projective_features(
     observed by no companion is not a player.
     """
     q = endpoints(ranges_ref, angles_rad, jnp.zeros((3,), ranges_ref.dtype))  # (n, 2)
-    opts = dict(search_beams=search_beams, edge_max_m=num.edge_max_m, occlusion_margin_m=num.occlusion_margin_m)
+    opts = dict(search_beams=search_beams, edge_max_m=num.edge_max_m, occlusion_margin_m=num.occlusion_margin_m,
+                edge_per_range=num.edge_per_range)
     if align_iterations > 0:
         align = jax.vmap(
             lambda r, v, p0: align_companion(q, valid_ref, r, v, angles_rad, p0, iterations=align_iterations,
@@ -212,8 +221,9 @@ def projective_features(
     observed = mt.visible  # (t, n)
     rng = ranges_ref.astype(q.dtype)
     delta = (num.delta0_m + num.delta_per_m * travelled_m)[:, None] + num.delta_per_range * rng[None, :]
-    dist = jnp.minimum(mt.dist, num.gate_radius_m)
-    d_obs = jnp.where(observed, dist / delta, 0.0)
+    # No match within the gate where the companion could see the point: it has gone; its
+    # displacement saturates at the gate.
+    d_obs = jnp.where(observed, jnp.minimum(mt.dist, num.gate_radius_m) / delta, 0.0)
     w = observed.astype(q.dtype)
     count = jnp.sum(w, axis=0)
     player = valid_ref & (count >= num.min_observed)

@@ -19,12 +19,15 @@ __all__ = [
 ]
 
 
-def window_indices(n_scans: int, window: int) -> tuple[np.ndarray, np.ndarray]:
+def window_indices(n_scans: int, window: int, placement: str = "forward") -> tuple[np.ndarray, np.ndarray]:
     """Reference scan and its ``window`` companion scans, for every scan of a log.
 
-    Scan ``k`` is compared with ``k+1 .. k+t`` when those exist; each of the last ``t`` scans is
-    compared with the other scans of the log's last ``t+1`` (a backward window), so every scan
-    is a reference exactly once and every window has exactly ``t`` companions.
+    ``placement='forward'`` (the paper): scan ``k`` is compared with ``k+1 .. k+t`` when those
+    exist; each of the last ``t`` scans is compared with the other scans of the log's last
+    ``t+1`` (a backward window). ``'centered'``: with the other scans of the block of ``t+1``
+    consecutive scans centred on ``k`` (shifted to fit at the log's ends), so the window
+    looks as far back as ahead. Either way every scan is a reference exactly once and every
+    window has exactly ``t`` companions.
 
     Returns:
       ref: (n_scans,) int64, ``arange(n_scans)``.
@@ -37,13 +40,14 @@ def window_indices(n_scans: int, window: int) -> tuple[np.ndarray, np.ndarray]:
         raise InputError(
             f"a window of {window} scans needs at least {window + 1} scans, the log has {n_scans}"
         )
+    if placement not in ("forward", "centered"):
+        raise ValueError(f"placement must be 'forward' or 'centered', got {placement!r}")
     ref = np.arange(n_scans)
-    offsets = np.arange(1, window + 1)
-    nbr = ref[:, None] + offsets[None, :]
-    tail = ref > n_scans - 1 - window
-    last = np.arange(n_scans - 1 - window, n_scans)
-    for k in np.flatnonzero(tail):
-        nbr[k] = last[last != k]
+    back = 0 if placement == "forward" else window // 2
+    start = np.clip(ref - back, 0, n_scans - 1 - window)  # first scan of the t+1 block
+    block = start[:, None] + np.arange(window + 1)[None, :]  # (n, t+1), contains k
+    keep = block != ref[:, None]
+    nbr = block[keep].reshape(n_scans, window)
     return ref, nbr
 
 
