@@ -36,92 +36,129 @@ def _params(config: Optional[Path], flags: dict[str, Any]):
 # ------------------------------------------------------------------------------ classify
 
 
-def _classify_one_log(path: Path, target: Path, params, progress):
-    """Read one log (text, MCAP scans or MCAP clouds), classify it, write ``target``.
-
-    ``target`` ending in .mcap gets a labelled MCAP (a copy of an MCAP input with the labels
-    as new topics; a text input converted with them); anything else the labels .npz.
-    """
-    from .io import read_log, write_labels
-    from .io.mcap import mcap_kind, read_mcap_clouds, read_mcap_scans, write_labelled_copy, write_mcap_log
-    from .pipeline import classify_cloud_log, classify_log
-
-    is_mcap = path.suffix.lower() == ".mcap"
-    kind = mcap_kind(path, scan_topic=params.scan_topic, cloud_topic=params.cloud_topic) if is_mcap else "scan"
-    ranges = dict(max_range_m=params.max_range_m, min_range_m=params.min_range_m)
-    topics = dict(odom_topic=params.odom_topic, odom_frame=params.odom_frame)
-    read = None
-    if kind == "cloud":
-        read = read_mcap_clouds(
-            path, n_players=params.cloud_players, match_factor=params.cloud_match_factor,
-            cloud_topic=params.cloud_topic, icp_voxel_m=params.icp_voxel_m, **ranges, **topics,
-        )
-        log = read.log
-        progress(0, log.n_scans)
-        result = classify_cloud_log(log, params, progress=progress)
-    else:
-        if is_mcap:
-            read = read_mcap_scans(path, scan_topic=params.scan_topic, **ranges, **topics)
-            log = read.log
-        else:
-            log = read_log(path, scan_topic=params.scan_topic, **ranges, **topics)
-        progress(0, log.n_scans)
-        result = classify_log(log, params, progress=progress)
-    if target.suffix.lower() == ".mcap":
-        if read is not None:
-            write_labelled_copy(path, target, read, result.labels, params_json=params.to_json())
-        else:
-            write_mcap_log(log, target, labels=result.labels, range_min_m=params.min_range_m,
-                           range_max_m=params.max_range_m, params_json=params.to_json())
-    else:
-        write_labels(target, result.labels, log.stamps, params.to_json())
-    return log, result
-
-
-def _classify_impl(logs: list[Path], output: Path, config: Optional[Path], quiet: bool, **flags: Any) -> None:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
+def _classify_impl(logs: list[Path], output: Path, config: Optional[Path], quiet: bool, jobs: Optional[int] = None,
+                   ray: bool = False, ray_address: Optional[str] = None, force: bool = False, **flags: Any) -> None:
+    from .batch import expand_logs
     from .errors import DynslamError
 
     try:
         params = _params(config, flags)
+        paths, many = expand_logs(logs)
     except DynslamError as err:
         _fail(str(err))
-    several = len(logs) > 1
-    if several:
+    if len(paths) > 1 or many:
         if output.exists() and not output.is_dir():
             _fail(f"{output}: with several logs the output must be a directory")
         try:
             output.mkdir(parents=True, exist_ok=True)
         except OSError as err:
             _fail(f"{output}: cannot create the output directory ({err.strerror})")
-    elif output.is_dir():
+        _classify_many(paths, output, params, quiet, jobs, ray, ray_address, force)
+        return
+    if output.is_dir():
         _fail(f"{output}: is a directory; for one log the output is an .npz or .mcap file")
-    failures = 0
+    if any(r.status == "failed" for r in _classify_here(paths, [output], params, quiet)):
+        raise typer.Exit(1)
+
+
+def _done_line(name: str, scans: int, share: float, seconds: float, target) -> str:
+    return f"{name}: {scans} scans, {share:.1%} of returns dynamic, {seconds:.1f} s -> {target}"
+
+
+def _classify_here(paths: list[Path], targets: list[Path], params, quiet: bool) -> list:
+    """Classify logs one after the other in this process, with a progress bar per log."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from .batch import LogResult, classify_file
+    from .errors import DynslamError
+
+    results = []
     with Progress(
         TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
         disable=quiet, transient=False, console=None,
     ) as bar:
-        for path in logs:
-            target = output / f"{path.stem}.labels.npz" if several else output
+        for path, target in zip(paths, targets):
             task = bar.add_task(path.name, total=None)
+            t0 = time.perf_counter()
             try:
-                t0 = time.perf_counter()
-                log, result = _classify_one_log(
+                log, result = classify_file(
                     path, target, params, lambda done, total: bar.update(task, completed=done, total=total)
                 )
             except DynslamError as err:
-                failures += 1
+                results.append(LogResult(str(path), str(target), "failed", seconds=time.perf_counter() - t0,
+                                         error=str(err)))
                 bar.console.print(f"error: {err}", markup=False, highlight=False, soft_wrap=True)
                 bar.remove_task(task)
                 continue
             lab = result.labels
-            share = (lab == 1).sum() / max((lab >= 0).sum(), 1)
+            dyn, ret = int((lab == 1).sum()), int((lab >= 0).sum())
+            seconds = time.perf_counter() - t0
+            results.append(LogResult(str(path), str(target), "done", log.n_scans, dyn, ret, seconds))
             bar.remove_task(task)
-            bar.console.print(
-                f"{path.name}: {log.n_scans} scans, {share:.1%} of returns dynamic, "
-                f"{time.perf_counter() - t0:.1f} s -> {target}", markup=False, highlight=False, soft_wrap=True)
-    if failures:
+            bar.console.print(_done_line(path.name, log.n_scans, dyn / max(ret, 1), seconds, target),
+                              markup=False, highlight=False, soft_wrap=True)
+    return results
+
+
+def _classify_many(paths: list[Path], output: Path, params, quiet: bool, jobs: Optional[int], ray: bool,
+                   ray_address: Optional[str], force: bool) -> None:
+    """Several logs into the directory ``output``: skip finished ones, run the rest (here, on
+    a process pool or on Ray), then print a summary table; exit 1 if any log failed."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from .batch import default_jobs, is_finished, run_many, skipped, summarise
+    from .errors import DynslamError
+
+    console = Console(highlight=False, soft_wrap=True)
+    t_start = time.perf_counter()
+    targets = [output / f"{p.stem}.labels.npz" for p in paths]
+    stems: dict[Path, Path] = {}
+    for p, t in zip(paths, targets):
+        if t in stems:
+            _fail(f"{p} and {stems[t]} would both write {t}; give logs with distinct names")
+        stems[t] = p
+    results, todo = [], []
+    for p, t in zip(paths, targets):
+        if not force and is_finished(t, params):
+            results.append(skipped(p, t))
+            console.print(f"skipped {p.name}: {t} is done with these parameters (--force redoes it)", markup=False)
+        else:
+            todo.append((p, t))
+    n_jobs = jobs if jobs is not None else default_jobs(len(todo))
+
+    def report(r) -> None:
+        if r.status == "failed":
+            console.print(f"error: {r.error}", markup=False)
+        else:
+            console.print(_done_line(Path(r.path).name, r.scans, r.dynamic / max(r.returns, 1), r.seconds, r.target),
+                          markup=False)
+
+    if todo and n_jobs == 1 and not (ray or ray_address):
+        results += _classify_here([p for p, _ in todo], [t for _, t in todo], params, quiet)
+    elif todo:
+        try:
+            results += run_many(todo, params, jobs=n_jobs, ray=ray, ray_address=ray_address, on_result=report)
+        except DynslamError as err:
+            _fail(str(err))
+    order = {t: k for k, t in enumerate(targets)}
+    results.sort(key=lambda r: order[Path(r.target)])
+    total = summarise(results)
+    table = Table(title=f"{total['logs']} logs: {total['done']} classified, {total['skipped']} skipped, "
+                        f"{total['failed']} failed, {time.perf_counter() - t_start:.1f} s wall")
+    for col, just in (("log", "left"), ("scans", "right"), ("dynamic share", "right"), ("seconds", "right"),
+                      ("status", "left")):
+        table.add_column(col, justify=just)
+    for r in results:
+        share = f"{r.dynamic / r.returns:.1%}" if r.status == "done" and r.returns else ""
+        table.add_row(Path(r.path).name, str(r.scans) if r.status == "done" else "", share,
+                      f"{r.seconds:.1f}" if r.status != "skipped" else "", r.status)
+    table.add_section()
+    share = total["dynamic_share"]
+    table.add_row(f"total ({total['logs']})", str(total["scans"]), "" if share != share else f"{share:.1%}",
+                  f"{total['seconds']:.1f}", f"{total['failed']} failed")
+    console.print(table)
+    if total["failed"]:
         raise typer.Exit(1)
 
 
@@ -138,6 +175,21 @@ def _classify_signature() -> inspect.Signature:
                           default=typer.Option(None, "--config", "-c", help="JSON or TOML file of parameters; flags override it.")),
         inspect.Parameter("quiet", inspect.Parameter.KEYWORD_ONLY, annotation=bool,
                           default=typer.Option(False, "--quiet", "-q", help="No progress bar.")),
+        inspect.Parameter("jobs", inspect.Parameter.KEYWORD_ONLY, annotation=Optional[int],
+                          default=typer.Option(None, "--jobs", "-j", show_default=False,
+                                               help="Several logs: worker processes (1: one after the other in this "
+                                                    "process) \\[default: half the CPU cores]",
+                                               rich_help_panel="Many logs")),
+        inspect.Parameter("ray", inspect.Parameter.KEYWORD_ONLY, annotation=bool,
+                          default=typer.Option(False, "--ray", help="Several logs: one Ray task per log on a local Ray "
+                                               "instance (needs the [ray] extra).", rich_help_panel="Many logs")),
+        inspect.Parameter("ray_address", inspect.Parameter.KEYWORD_ONLY, annotation=Optional[str],
+                          default=typer.Option(None, "--ray-address", show_default=False,
+                                               help="Several logs: run the tasks on the Ray cluster at this address "
+                                                    "(e.g. auto, ray://head:10001).", rich_help_panel="Many logs")),
+        inspect.Parameter("force", inspect.Parameter.KEYWORD_ONLY, annotation=bool,
+                          default=typer.Option(False, "--force", help="Several logs: redo the logs whose output is "
+                                               "already written with these parameters.", rich_help_panel="Many logs")),
     ]
     for name, default, _static, doc in Params.describe():
         kind = type(default)
@@ -158,6 +210,10 @@ def classify(**kwargs: Any) -> None:
 
       dynslam classify logs/*.log -o labels/ --window 10 --delta0-m 0.08
 
+      dynslam classify logs/ -o labels/ --jobs 4          (every log in the directory)
+
+      dynslam classify 'fleet/**/*.log' -o labels/ --ray-address auto
+
       dynslam classify run.mcap -o run.labelled.mcap --scan-topic /scan
 
       dynslam classify lidar.mcap -o lidar.labels.npz --cloud-players 2048 --delta0-m 0.2
@@ -168,9 +224,15 @@ def classify(**kwargs: Any) -> None:
 
     The .npz holds [cyan]labels[/cyan] int8 (n_scans, n_beams), [cyan]stamps[/cyan] float64
     and [cyan]params[/cyan] (the JSON of every parameter used).
+
+    Several logs (files, a directory or a quoted glob) go to a directory of
+    [cyan]<stem>.labels.npz[/cyan]: one task per log (a process pool, or Ray with --ray); a bad
+    log is reported by name and the others still run (exit status 1); outputs already written
+    with the same parameters are skipped (--force redoes them); a summary table ends the run.
     """
     logs, output, config, quiet = (kwargs.pop(k) for k in ("logs", "output", "config", "quiet"))
-    _classify_impl(logs, output, config, quiet, **kwargs)
+    run = {k: kwargs.pop(k) for k in ("jobs", "ray", "ray_address", "force")}
+    _classify_impl(logs, output, config, quiet, **run, **kwargs)
 
 
 classify.__signature__ = _classify_signature()  # type: ignore[attr-defined]

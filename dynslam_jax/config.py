@@ -26,7 +26,7 @@ import numpy as np
 
 from .errors import ConfigError
 
-__all__ = ["Params", "NumericParams", "DEFAULT_PARAMS"]
+__all__ = ["Params", "NumericParams", "NUMERIC_UNITS", "DEFAULT_PARAMS"]
 
 
 def _field(default: Any, doc: str, *, static: bool, choices: tuple[str, ...] | None = None):
@@ -181,9 +181,13 @@ class Params:
     )
     chunk_memory_mb: int = _field(
         1024,
-        "bound on the (players x players) arrays of one compiled batch, MiB; the batch shrinks "
-        "below chunk_windows when the windows are large (3D)",
+        "memory budget of the (players x players) arrays of one compiled batch on one device, MiB; "
+        "the batch shrinks below chunk_windows when the windows are large (3D) and a sweep "
+        "splits its grid to fit (grid points x windows)",
         static=True,
+    )
+    devices: int = _field(
+        0, "local JAX devices each batch of windows is split across (0: all of them)", static=True
     )
 
     # --- mapping (numpy code after classification; never part of a compiled program) ---------
@@ -240,6 +244,7 @@ class Params:
             "max_sweeps": self.max_sweeps >= 1,
             "chunk_windows": self.chunk_windows >= 1,
             "chunk_memory_mb": self.chunk_memory_mb >= 1,
+            "devices": self.devices >= 0,
             "cloud_players": self.cloud_players >= 1,
             "cloud_match_factor": self.cloud_match_factor >= 1,
             "icp_voxel_m": np.isfinite(self.icp_voxel_m) and self.icp_voxel_m >= 0,
@@ -363,5 +368,22 @@ class NumericParams(NamedTuple):
     mf_temperature: Any  # () unitless (normalised local field)
     mf_prior: Any  # () unitless (normalised local field)
 
+
+#: Unit of each numeric parameter (``dynslam sweep --list``).
+NUMERIC_UNITS = {
+    "gate_radius_m": "m",
+    "delta0_m": "m",
+    "delta_per_m": "m/m travelled",
+    "sigma_min": "normalised displacement",
+    "init_threshold": "multiples of delta",
+    "edge_max_m": "m",
+    "occlusion_margin_m": "m",
+    "align_kernel_m": "m",
+    "delta_per_range": "m/m of range",
+    "min_observed": "companions",
+    "mf_temperature": "normalised local field",
+    "mf_prior": "normalised local field",
+}
+assert set(NUMERIC_UNITS) == set(NumericParams._fields)
 
 DEFAULT_PARAMS = Params()

@@ -9,6 +9,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
 from .config import NumericParams, Params
 from .core.energy import couplings
 from .core.features import WindowFeatures, point_features, window_features
@@ -21,7 +23,9 @@ from .solvers.base import REGISTRY
 
 __all__ = [
     "Classification", "classify", "classify_log", "classify_cloud_log", "initial_labels",
-    "classify_windows", "classify_point_windows", "chunk_for", "label_window", "static_options",
+    "classify_windows", "classify_windows_sweep", "classify_point_windows", "classify_log_sweep",
+    "SweepClassification", "chunk_for", "grid_chunk_for", "window_bytes", "window_mesh", "label_window",
+    "static_options",
 ]
 
 
@@ -86,6 +90,18 @@ def static_options(params: Params) -> dict:
                 search_beams=params.search_beams, align_iterations=params.align_iterations)
 
 
+def _classify_chunk(batch: WindowBatch, angles, num: NumericParams, keys, static: dict):
+    """Traceable body of :func:`classify_windows`: features and labels of each window, vmapped."""
+    static = dict(static)
+    assoc = {k: static.pop(k) for k in _ASSOC}
+
+    def one(row, key):
+        feats = window_features_for(row, angles, num, **assoc)
+        return label_window(feats, row[1], num, key, **static)
+
+    return jax.vmap(one)(tuple(batch), keys)
+
+
 @partial(jax.jit, static_argnames=_SOLVE + _ASSOC)
 def classify_windows(batch: WindowBatch, angles, num: NumericParams, keys, **static):
     """Labels of the reference beams of a batch of 2D windows (compiled once per shape).
@@ -100,13 +116,18 @@ def classify_windows(batch: WindowBatch, angles, num: NumericParams, keys, **sta
     Returns:
       labels (C, B) int8, energy (C,), iterations (C,), status (C,), n_players (C,).
     """
-    assoc = {k: static.pop(k) for k in _ASSOC}
+    return _classify_chunk(batch, angles, num, keys, static)
 
-    def one(row, key):
-        feats = window_features_for(row, angles, num, **assoc)
-        return label_window(feats, row[1], num, key, **static)
 
-    return jax.vmap(one)(tuple(batch), keys)
+@partial(jax.jit, static_argnames=_SOLVE + _ASSOC)
+def classify_windows_sweep(batch: WindowBatch, angles, num: NumericParams, keys, **static):
+    """:func:`classify_windows` for G parameter sets at once: one compiled program, vmapped
+    over the numeric parameters (each field of ``num`` a (G,) float32 array).
+
+    Returns:
+      labels (G, C, B) int8, energy (G, C), iterations (G, C), status (G, C), n_players (G, C).
+    """
+    return jax.vmap(lambda n: _classify_chunk(batch, angles, n, keys, static))(num)
 
 
 @partial(jax.jit, static_argnames=_SOLVE + _ASSOC)
@@ -131,27 +152,79 @@ def classify_point_windows(batch: PointWindowBatch, num: NumericParams, keys, **
 _NN_ARRAYS_PER_WINDOW = 8
 
 
-def chunk_for(n_players: int, params: Params) -> int:
-    """Windows per compiled batch: ``chunk_windows``, fewer when the (n, n) arrays of that
-    many windows would pass ``chunk_memory_mb``; at least one."""
-    per_window = _NN_ARRAYS_PER_WINDOW * 4 * n_players * n_players
-    fit = (params.chunk_memory_mb * 2**20) // per_window
-    return int(max(1, min(params.chunk_windows, fit)))
+def window_bytes(n_players: int) -> int:
+    """Bytes of the (n, n) arrays of one window evaluated for one parameter set."""
+    return _NN_ARRAYS_PER_WINDOW * 4 * n_players * n_players
 
 
-def _chunk_size(n_windows: int, chunk_windows: int) -> int:
+def chunk_for(n_players: int, params: Params, *, grid_points: int = 1, devices: int = 1) -> int:
+    """Windows per compiled batch: ``chunk_windows``, fewer when the (n, n) arrays of one
+    device's share of the batch, each window evaluated for ``grid_points`` parameter sets,
+    would pass ``chunk_memory_mb``; a multiple of ``devices``, at least ``devices``."""
+    fit = (params.chunk_memory_mb * 2**20) // (window_bytes(n_players) * grid_points)
+    per_device = max(1, min(-(-params.chunk_windows // devices), fit))
+    return int(per_device * devices)
+
+
+def grid_chunk_for(n_players: int, n_grid: int, windows: int, params: Params, *, devices: int = 1) -> int:
+    """Parameter sets per compiled sweep batch of ``windows`` windows (split over ``devices``):
+    as many as keep one device's (grid points x windows) arrays within ``chunk_memory_mb``,
+    at least one, spread evenly so that the last grid chunk is barely padded."""
+    per_device = max(1, windows // devices)
+    fit = max(1, (params.chunk_memory_mb * 2**20) // (window_bytes(n_players) * per_device))
+    n_chunks = -(-n_grid // min(fit, n_grid))
+    return -(-n_grid // n_chunks)
+
+
+def _chunk_size(n_windows: int, chunk_windows: int, devices: int = 1) -> int:
     """Windows per compiled batch: the configured chunk, or the next power of two below it
-    for short logs (a handful of shapes, never one per log length)."""
+    for short logs (a handful of shapes, never one per log length), rounded up to a multiple
+    of ``devices`` so that every device gets the same share."""
     size = 1
     while size < min(n_windows, chunk_windows):
         size *= 2
-    return min(size, chunk_windows)
+    size = min(size, chunk_windows)
+    return -(-size // devices) * devices
+
+
+def window_mesh(devices: int = 0) -> Mesh | None:
+    """A 1-D mesh named 'windows' over the first ``devices`` local JAX devices (0: all), or
+    None for a single device (nothing to shard).
+
+    Raises:
+      ConfigError: if more devices are asked for than there are.
+    """
+    local = jax.local_devices()
+    if devices > len(local):
+        raise ConfigError(f"parameter devices={devices}: only {len(local)} local JAX device(s)")
+    chosen = local[:devices] if devices else local
+    return Mesh(np.array(chosen), ("windows",)) if len(chosen) > 1 else None
+
+
+def _mesh_size(mesh: Mesh | None) -> int:
+    return 1 if mesh is None else mesh.size
+
+
+def _place(tree, mesh: Mesh | None):
+    """Put arrays whose leading axis is the window axis on ``mesh``, split along it (each
+    device classifies its share of the windows); unchanged without a mesh."""
+    if mesh is None:
+        return tree
+    return jax.device_put(tree, NamedSharding(mesh, PartitionSpec("windows")))
 
 
 def _check_solver(params: Params, n_players: int) -> None:
     solver = REGISTRY[params.solver]
     if solver.max_n is not None and n_players > solver.max_n:
         raise ConfigError(f"solver {params.solver!r} takes at most {solver.max_n} players; the log has {n_players}")
+
+
+def _check_log(log: LaserLog, params: Params) -> None:
+    _check_solver(params, log.n_beams)
+    if params.association == "projective":
+        steps = np.diff(log.beam_angles_rad)
+        if len(steps) and (np.any(steps <= 0) or np.ptp(steps) > 1e-6):
+            raise ConfigError(f"{log.source}: association 'projective' needs evenly spaced, ascending beam angles")
 
 
 def _run_chunks(n: int, chunk: int, seed: int, run: Callable, progress) -> tuple[np.ndarray, ...]:
@@ -180,27 +253,86 @@ def classify_log(
 ) -> Classification:
     """Classify every beam of every scan of ``log``.
 
-    Windows are processed in chunks of ``params.chunk_windows`` (the last padded), so memory
-    is bounded whatever the log's length and every chunk reuses one compiled program.
+    Windows are processed in chunks of :func:`chunk_for` (``chunk_windows``, fewer if
+    ``chunk_memory_mb`` asks; the last padded), so memory is bounded whatever the log's length
+    and every chunk reuses one compiled program. With several local JAX devices (``devices``)
+    each chunk is split across them along the window axis; the labels are the same.
     ``progress(done, total)`` is called after each chunk, with scans as the unit.
     """
     params = params or Params()
-    _check_solver(params, log.n_beams)
-    if params.association == "projective":
-        steps = np.diff(log.beam_angles_rad)
-        if len(steps) and (np.any(steps <= 0) or np.ptp(steps) > 1e-6):
-            raise ConfigError(f"{log.source}: association 'projective' needs evenly spaced, ascending beam angles")
+    _check_log(log, params)
     ref, nbr = window_indices(log.n_scans, params.window)
-    chunk = _chunk_size(len(ref), chunk_for(log.n_beams, params))
+    mesh = window_mesh(params.devices)
+    devices = _mesh_size(mesh)
+    chunk = _chunk_size(len(ref), chunk_for(log.n_beams, params, devices=devices), devices)
     angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
     num, static = params.numeric(), static_options(params)
 
     def run(start, stop, keys):
         batch = gather_windows(log, ref[start:stop], nbr[start:stop], pad_to=chunk)
-        return classify_windows(batch, angles, num, keys, **static)
+        return classify_windows(_place(batch, mesh), angles, num, _place(keys, mesh), **static)
 
     out = _run_chunks(len(ref), chunk, seed, run, progress)
     return Classification(*out, params)
+
+
+class SweepClassification(NamedTuple):
+    """What :func:`classify_log_sweep` returns: :class:`Classification`'s arrays for each of G
+    parameter sets (a leading grid axis)."""
+
+    labels: np.ndarray  # (G, n_scans, n_beams) int8
+    energy: np.ndarray  # (G, n_scans) float32
+    iterations: np.ndarray  # (G, n_scans) int32
+    status: np.ndarray  # (G, n_scans) int32
+    n_players: np.ndarray  # (G, n_scans) int32
+    num: NumericParams  # each field (G,) float32: the parameter sets, in order
+
+
+def classify_log_sweep(
+    log: LaserLog,
+    params: Params,
+    num: NumericParams,
+    *,
+    progress: Callable[[int, int], None] | None = None,
+    seed: int = 0,
+) -> SweepClassification:
+    """Classify ``log`` once for each of G numeric parameter sets, in one compiled program.
+
+    ``num`` holds (G,) arrays (e.g. from :func:`dynslam_jax.sweep.grid_numeric`); the static
+    options come from ``params``. Grid point g gives exactly what
+    ``classify_log(log, params.replace(<num[g]>))`` gives: the same windows, keys and
+    per-window functions, vmapped over the parameter sets. The batch is (grid points x
+    windows): :func:`chunk_for` picks the windows, :func:`grid_chunk_for` how many parameter
+    sets go with them within ``chunk_memory_mb``, and the windows of a batch are split across
+    the local devices. The output holds G x n_scans x n_beams int8 labels.
+    """
+    _check_log(log, params)
+    fields = [np.atleast_1d(np.asarray(f, np.float32)) for f in num]
+    n_grid = len(fields[0])
+    if n_grid == 0 or any(f.shape != (n_grid,) for f in fields):
+        raise ConfigError(f"numeric parameter sets: expected (G,) arrays of one length G >= 1, got shapes "
+                          f"{[f.shape for f in fields]}")
+    ref, nbr = window_indices(log.n_scans, params.window)
+    mesh = window_mesh(params.devices)
+    devices = _mesh_size(mesh)
+    chunk = _chunk_size(len(ref), chunk_for(log.n_beams, params, devices=devices), devices)
+    g = grid_chunk_for(log.n_beams, n_grid, chunk, params, devices=devices)
+    n_pad = -(-n_grid // g) * g
+    padded = [np.concatenate([f, np.repeat(f[-1:], n_pad - n_grid)]) for f in fields]
+    grid_chunks = [NumericParams(*(f[s:s + g] for f in padded)) for s in range(0, n_pad, g)]
+    angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
+    static = static_options(params)
+
+    def run(start, stop, keys):
+        batch = _place(gather_windows(log, ref[start:stop], nbr[start:stop], pad_to=chunk), mesh)
+        keys = _place(keys, mesh)
+        outs = [classify_windows_sweep(batch, angles, n, keys, **static) for n in grid_chunks]
+        # (G, C, ...) -> (C, G, ...): _run_chunks concatenates windows along the first axis
+        return tuple(np.swapaxes(np.concatenate([np.asarray(o[i]) for o in outs])[:n_grid], 0, 1)
+                     for i in range(5))
+
+    out = _run_chunks(len(ref), chunk, seed, run, progress)
+    return SweepClassification(*(np.swapaxes(a, 0, 1) for a in out), NumericParams(*fields))
 
 
 def classify(log: LaserLog, params: Params | None = None, **overrides) -> np.ndarray:
@@ -232,13 +364,15 @@ def classify_cloud_log(
     params = params or Params()
     _check_solver(params, log.n_players)
     ref, nbr = window_indices(log.n_scans, params.window)
-    chunk = _chunk_size(len(ref), chunk_for(log.n_players, params))
+    mesh = window_mesh(params.devices)
+    devices = _mesh_size(mesh)
+    chunk = _chunk_size(len(ref), chunk_for(log.n_players, params, devices=devices), devices)
     num, static = params.numeric(), static_options(params)
 
     def run(start, stop, keys):
         batch = gather_point_windows(log.points_m, log.valid, log.poses, log.n_players, ref[start:stop],
                                      nbr[start:stop], pad_to=chunk)
-        return classify_point_windows(batch, num, keys, **static)
+        return classify_point_windows(_place(batch, mesh), num, _place(keys, mesh), **static)
 
     out = _run_chunks(len(ref), chunk, seed, run, progress)
     return Classification(*out, params)

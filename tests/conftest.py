@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import jax
@@ -10,7 +11,8 @@ import pytest
 jax.config.update("jax_numpy_dtype_promotion", "strict")
 jax.config.update("jax_numpy_rank_promotion", "raise")
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+# the real logs sit beside the checkout; DYNSLAM_DATA points elsewhere (e.g. from a worktree)
+DATA = Path(os.environ.get("DYNSLAM_DATA", Path(__file__).resolve().parents[1].parent / "shared" / "data"))
 REAL_LOGS = {"robotdata1.log": 713, "run_1.log": 915}
 
 

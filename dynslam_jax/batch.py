@@ -1,0 +1,269 @@
+"""Many logs: one task per log, in this process, on a local process pool or on Ray.
+
+A bad log never stops the others: each task returns a :class:`LogResult` (``status``
+'done', 'skipped' or 'failed', with the error naming the file). Outputs already written with
+the same parameters are skipped (:func:`is_finished`), so a re-run redoes only what failed or
+is missing. JAX is not fork-safe, so the local pool starts its workers with 'spawn'.
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import os
+import time
+from pathlib import Path
+from typing import Callable, Iterable, NamedTuple, Sequence
+
+from .config import Params
+from .errors import ConfigError, DynslamError, InputError
+
+__all__ = [
+    "LogResult", "expand_logs", "classify_file", "is_finished", "run_task", "run_many", "default_jobs", "skipped",
+    "summarise", "EXECUTION_FIELDS", "RAY_MISSING",
+]
+
+#: Parameters that change how the work is batched, never the labels; a finished output
+#: written with other values of these is still finished.
+EXECUTION_FIELDS = ("chunk_windows", "chunk_memory_mb", "devices")
+
+RAY_MISSING = "--ray needs Ray, an optional extra: pip install 'dynslam-jax[ray]'"
+
+
+class LogResult(NamedTuple):
+    """The outcome of one log's task."""
+
+    path: str
+    target: str
+    status: str  # 'done', 'skipped' or 'failed'
+    scans: int = 0
+    dynamic: int = 0  # beams labelled dynamic
+    returns: int = 0  # beams with a return (labelled 0 or 1)
+    seconds: float = 0.0
+    error: str = ""  # the one-line message of a failed log
+
+
+def _is_glob(arg: str) -> bool:
+    return any(c in arg for c in "*?[")
+
+
+def expand_logs(args: Sequence[str | Path]) -> tuple[list[Path], bool]:
+    """The logs that ``args`` name: files as given, the log files (by extension, sorted) inside
+    each directory, and the matches (sorted) of each glob pattern; duplicates dropped.
+
+    Returns the paths and whether any argument was a directory or a pattern (then the
+    output is a directory even for one match). A file that does not exist is kept, so that
+    reading it reports it by name.
+
+    Raises:
+      InputError: a directory with no log file, or a pattern that matches none.
+    """
+    from .io import READERS
+
+    out: list[Path] = []
+    many = False
+    for arg in args:
+        p = Path(arg)
+        if p.is_dir():
+            many = True
+            found = sorted(q for q in p.iterdir() if q.is_file() and q.suffix.lower() in READERS)
+            if not found:
+                raise InputError(f"{p}: no log file in the directory (expected {', '.join(READERS)})")
+            out += found
+        elif not p.exists() and _is_glob(str(arg)):
+            many = True
+            found = sorted(Path(q) for q in glob.glob(str(arg), recursive=True)
+                           if Path(q).is_file() and Path(q).suffix.lower() in READERS)
+            if not found:
+                raise InputError(f"{arg}: the pattern matches no log file (expected {', '.join(READERS)})")
+            out += found
+        else:
+            out.append(p)
+    seen: set[Path] = set()
+    unique = [p for p in out if not (p.resolve() in seen or seen.add(p.resolve()))]
+    return unique, many
+
+
+def classify_file(path: Path, target: Path, params: Params, progress: Callable[[int, int], None]):
+    """Read one log (text, MCAP scans or MCAP clouds), classify it, write ``target``.
+
+    ``target`` ending in .mcap gets a labelled MCAP (a copy of an MCAP input with the labels
+    as new topics; a text input converted with them); anything else the labels .npz.
+    Returns the log and its :class:`~dynslam_jax.pipeline.Classification`.
+    """
+    from .io import read_log, write_labels
+    from .io.mcap import mcap_kind, read_mcap_clouds, read_mcap_scans, write_labelled_copy, write_mcap_log
+    from .pipeline import classify_cloud_log, classify_log
+
+    is_mcap = path.suffix.lower() == ".mcap"
+    kind = mcap_kind(path, scan_topic=params.scan_topic, cloud_topic=params.cloud_topic) if is_mcap else "scan"
+    ranges = dict(max_range_m=params.max_range_m, min_range_m=params.min_range_m)
+    topics = dict(odom_topic=params.odom_topic, odom_frame=params.odom_frame)
+    read = None
+    if kind == "cloud":
+        read = read_mcap_clouds(
+            path, n_players=params.cloud_players, match_factor=params.cloud_match_factor,
+            cloud_topic=params.cloud_topic, icp_voxel_m=params.icp_voxel_m, **ranges, **topics,
+        )
+        log = read.log
+        progress(0, log.n_scans)
+        result = classify_cloud_log(log, params, progress=progress)
+    else:
+        if is_mcap:
+            read = read_mcap_scans(path, scan_topic=params.scan_topic, **ranges, **topics)
+            log = read.log
+        else:
+            log = read_log(path, scan_topic=params.scan_topic, **ranges, **topics)
+        progress(0, log.n_scans)
+        result = classify_log(log, params, progress=progress)
+    if target.suffix.lower() == ".mcap":
+        if read is not None:
+            write_labelled_copy(path, target, read, result.labels, params_json=params.to_json())
+        else:
+            write_mcap_log(log, target, labels=result.labels, range_min_m=params.min_range_m,
+                           range_max_m=params.max_range_m, params_json=params.to_json())
+    else:
+        write_labels(target, result.labels, log.stamps, params.to_json())
+    return log, result
+
+
+def _label_params(d: dict) -> dict:
+    return {k: v for k, v in d.items() if k not in EXECUTION_FIELDS}
+
+
+def is_finished(target: Path, params: Params) -> bool:
+    """Whether ``target`` is a labels file written with ``params`` (outputs are atomic, so
+    one that exists is whole); the batching fields (:data:`EXECUTION_FIELDS`) do not count."""
+    from .io import read_labels
+
+    if not target.is_file():
+        return False
+    try:
+        written = read_labels(target).params
+    except DynslamError:
+        return False
+    return _label_params(written) == _label_params(json.loads(params.to_json()))
+
+
+def run_task(path: str, target: str, params: Params) -> LogResult:
+    """Classify one log into ``target``; a failure is returned, not raised (it is one log's)."""
+    t0 = time.perf_counter()
+    try:
+        _log, res = classify_file(Path(path), Path(target), params, lambda done, total: None)
+    except DynslamError as err:
+        return LogResult(path, target, "failed", seconds=time.perf_counter() - t0, error=str(err))
+    except Exception as err:  # noqa: BLE001 -- an unexpected failure is still this log's alone
+        return LogResult(path, target, "failed", seconds=time.perf_counter() - t0,
+                         error=f"{path}: {type(err).__name__}: {err}")
+    lab = res.labels
+    return LogResult(path, target, "done", scans=int(lab.shape[0]), dynamic=int((lab == 1).sum()),
+                     returns=int((lab >= 0).sum()), seconds=time.perf_counter() - t0)
+
+
+def default_jobs(n_logs: int) -> int:
+    """Worker processes when ``--jobs`` is not given: half the CPU cores (each JAX process
+    already runs its compiled programs on several threads), at least one, at most one per log."""
+    return max(1, min(n_logs, (os.cpu_count() or 1) // 2))
+
+
+def run_many(
+    tasks: Sequence[tuple[Path, Path]],
+    params: Params,
+    *,
+    jobs: int = 1,
+    ray: bool = False,
+    ray_address: str | None = None,
+    on_result: Callable[[LogResult], None] = lambda r: None,
+) -> list[LogResult]:
+    """Run :func:`run_task` for every (log, target) of ``tasks``; ``on_result`` is called as
+    each finishes (in finishing order). Returns the results in the order of ``tasks``.
+
+    With ``ray`` (or a ``ray_address``) each log is one Ray task (``ray.init`` is called unless
+    Ray is already initialised); else ``jobs`` > 1 spawns a local process pool, and
+    ``jobs == 1`` runs here, one log after the other.
+
+    Raises:
+      ConfigError: Ray asked for but not installed, or ``jobs`` < 1.
+    """
+    if jobs < 1:
+        raise ConfigError(f"--jobs {jobs}: expected at least 1")
+    if ray or ray_address:
+        results = _run_ray(tasks, params, ray_address, on_result)
+    elif jobs > 1 and len(tasks) > 1:
+        results = _run_pool(tasks, params, jobs, on_result)
+    else:
+        results = []
+        for path, target in tasks:
+            results.append(run_task(str(path), str(target), params))
+            on_result(results[-1])
+    order = {str(t): k for k, (_p, t) in enumerate(tasks)}
+    return sorted(results, key=lambda r: order[r.target])
+
+
+def _run_pool(tasks, params, jobs, on_result) -> list[LogResult]:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    results = []
+    with ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = {pool.submit(run_task, str(p), str(t), params): (p, t) for p, t in tasks}
+        for fut in as_completed(futures):
+            p, t = futures[fut]
+            try:
+                r = fut.result()
+            except Exception as err:  # noqa: BLE001 -- a worker died (killed, out of memory)
+                r = LogResult(str(p), str(t), "failed", error=f"{p}: the worker process failed ({type(err).__name__}: {err})")
+            results.append(r)
+            on_result(r)
+    return results
+
+
+def _run_ray(tasks, params, address, on_result) -> list[LogResult]:
+    try:
+        import ray
+    except ImportError:
+        raise ConfigError(RAY_MISSING) from None
+    started = not ray.is_initialized()
+    if started:
+        if address:
+            ray.init(address=address, log_to_driver=False)
+        else:
+            ray.init(include_dashboard=False, log_to_driver=False)
+    try:
+        remote = ray.remote(num_cpus=1)(run_task)
+        pending = {remote.remote(str(p), str(t), params): (p, t) for p, t in tasks}
+        results = []
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for ref in done:
+                p, t = pending.pop(ref)
+                try:
+                    r = ray.get(ref)
+                except Exception as err:  # noqa: BLE001 -- the task's worker died
+                    r = LogResult(str(p), str(t), "failed", error=f"{p}: the Ray task failed ({type(err).__name__}: {err})")
+                results.append(r)
+                on_result(r)
+        return results
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def skipped(path: Path, target: Path) -> LogResult:
+    return LogResult(str(path), str(target), "skipped")
+
+
+def summarise(results: Iterable[LogResult]) -> dict:
+    """Totals over ``results``: logs, scans, dynamic share of returns, seconds, failures."""
+    results = list(results)
+    done = [r for r in results if r.status == "done"]
+    returns = sum(r.returns for r in done)
+    return {
+        "logs": len(results),
+        "done": len(done),
+        "skipped": sum(r.status == "skipped" for r in results),
+        "failed": sum(r.status == "failed" for r in results),
+        "scans": sum(r.scans for r in done),
+        "dynamic_share": sum(r.dynamic for r in done) / returns if returns else float("nan"),
+        "seconds": sum(r.seconds for r in results),
+    }
