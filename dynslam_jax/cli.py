@@ -414,6 +414,88 @@ def score(
         typer.echo(format_scores(s))
 
 
+# ------------------------------------------------------------------------------ sweep
+
+
+@app.command("sweep")
+def sweep_command(
+    logs: Optional[list[Path]] = typer.Argument(None, help="Log files (.log, .txt, .clf, .mcap scans).", show_default=False),
+    grid: list[str] = typer.Option([], "--grid", "-g", help="NAME=LO:HI:N, N values from LO to HI (repeatable: a product grid)."),
+    output: Optional[Path] = typer.Option(None, "--output", "-o", help="CSV to write (a .json and, for 2-D grids, a .png beside it)."),
+    truth: list[Path] = typer.Option([], "--truth", help="True labels .npz of each log, in order (default: <stem>.truth.npz beside the log, if there)."),
+    config: Optional[Path] = typer.Option(None, "--config", "-c", help="JSON or TOML file of the other parameters."),
+    set_: list[str] = typer.Option([], "--set", help="Other parameter NAME=VALUE (repeatable), e.g. window=10."),
+    list_: bool = typer.Option(False, "--list", help="List the numeric parameters (default, unit) and exit."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+) -> None:
+    """Classify logs over a grid of numeric parameters in one compiled program.
+
+    Numeric parameters travel as arrays, so the whole grid is vmapped (no recompilation per
+    grid point). With true labels (the simulator's [cyan]<stem>.truth.npz[/cyan] beside each
+    log, or --truth) each grid point gets SA, DA, AA, precision and F1 (all logs' beams
+    pooled); always the share of returns labelled dynamic and the mean window energy.
+
+    [bold]Examples[/bold]
+
+      dynslam sweep --list
+
+      dynslam sweep scenes/crowd-seed3.log --grid delta0_m=0.02:0.2:8 --grid gate_radius_m=0.5:1.5:8 -o crowd.csv
+
+      dynslam sweep robotdata1.log -g init_threshold=0.5:3:16 -o r1.csv --set window=10
+    """
+    import math
+
+    from .config import Params
+    from .errors import DynslamError, InputError
+    from .io import read_labels, read_log
+    from .sweep import TUNE_ONLY, numeric_parameters, parse_grid, sweep_logs, write_sweep
+
+    if list_:
+        for name, default, unit, doc in numeric_parameters():
+            note = "  [dynslam tune only: no effect on classify]" if name in TUNE_ONLY else ""
+            typer.echo(f"{name} = {default!r} ({unit}){note}  {doc}")
+        return
+    if not logs or output is None or not grid:
+        _fail("expected LOG..., --grid NAME=LO:HI:N and --output OUT.csv (or --list)")
+    try:
+        base = _params(config, {})
+        if set_:
+            base = Params.from_dict({**base.to_dict(), **_key_values(set_)}, source="--set")
+        g = parse_grid(grid, base)
+        if truth and len(truth) != len(logs):
+            raise InputError(f"{len(truth)} --truth files for {len(logs)} logs; give one per log, in order")
+        read, truths = [], []
+        for k, path in enumerate(logs):
+            log = read_log(path, max_range_m=base.max_range_m, min_range_m=base.min_range_m, scan_topic=base.scan_topic,
+                           odom_topic=base.odom_topic, odom_frame=base.odom_frame)
+            beside = path.with_name(f"{path.stem}.truth.npz")
+            t_path = truth[k] if truth else (beside if beside.exists() else None)
+            read.append(log)
+            truths.append(read_labels(t_path).labels if t_path is not None else None)
+        if any(t is not None for t in truths) and not all(t is not None for t in truths):
+            missing = [str(p) for p, t in zip(logs, truths) if t is None]
+            raise InputError(f"true labels for some logs but not for {', '.join(missing)}; give all or none (--truth)")
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+        t0 = time.perf_counter()
+        with Progress(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), disable=quiet) as bar:
+            task = bar.add_task("sweep", total=sum(log.n_scans for log in read))
+            result = sweep_logs(read, truths, base, g, progress=lambda done, total: bar.update(task, completed=done))
+        seconds = time.perf_counter() - t0
+        paths = write_sweep(result, output, base)
+    except DynslamError as err:
+        _fail(str(err))
+    n_scans = sum(log.n_scans for log in read)
+    typer.echo(f"{len(result.rows)} grid points ({' x '.join(map(str, g.shape))} of {', '.join(g.names)}) "
+               f"x {len(read)} log(s), {n_scans} scans: {seconds:.1f} s")
+    key = "aa" if result.labelled else None
+    if key:
+        best = max(result.rows, key=lambda r: -math.inf if math.isnan(r[key]) else r[key])
+        typer.echo("best AA {:.4f} (SA {:.4f}, DA {:.4f}) at ".format(best["aa"], best["sa"], best["da"])
+                   + ", ".join(f"{n}={best[n]:.6g}" for n in g.names))
+    typer.echo("wrote " + ", ".join(str(p) for p in paths))
+
+
 # ------------------------------------------------------------------------------ tune
 
 
