@@ -182,7 +182,7 @@ def _classify_signature() -> inspect.Signature:
                                                rich_help_panel="Many logs")),
         inspect.Parameter("ray", inspect.Parameter.KEYWORD_ONLY, annotation=bool,
                           default=typer.Option(False, "--ray", help="Several logs: one Ray task per log on a local Ray "
-                                               "instance (needs the [ray] extra).", rich_help_panel="Many logs")),
+                                               "instance (needs the ray extra: pip install dynslam-jax\\[ray]).", rich_help_panel="Many logs")),
         inspect.Parameter("ray_address", inspect.Parameter.KEYWORD_ONLY, annotation=Optional[str],
                           default=typer.Option(None, "--ray-address", show_default=False,
                                                help="Several logs: run the tasks on the Ray cluster at this address "
