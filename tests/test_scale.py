@@ -60,7 +60,7 @@ def test_sweep_is_one_program_and_each_point_equals_a_separate_run(scene):
         alone = classify_log(scene.log, _point_params(params, grid, k))
         np.testing.assert_array_equal(res.labels[k], alone.labels)
         np.testing.assert_array_equal(res.iterations[k], alone.iterations)
-        np.testing.assert_allclose(res.energy[k], alone.energy, rtol=1e-5, atol=1e-4)  # float32 sums
+        np.testing.assert_allclose(res.energy[k], alone.energy, rtol=2e-4, atol=1e-3)  # float32 sums of ~n^2 terms
         shares.append((alone.labels == 1).mean())
     assert len(set(shares)) > 1  # the grid points do differ
 
