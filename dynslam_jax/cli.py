@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import inspect
 import sys
 import time
@@ -97,6 +98,13 @@ def _classify_impl(logs: list[Path], output: Path, config: Optional[Path], quiet
             _fail(f"{output}: cannot create the output directory ({err.strerror})")
     elif output.is_dir():
         _fail(f"{output}: is a directory; for one log the output is an .npz or .mcap file")
+    else:
+        from .io.atomic import check_writable
+
+        try:
+            check_writable(output)  # before the work, not after it
+        except DynslamError as err:
+            _fail(str(err))
     failures = 0
     with Progress(
         TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
@@ -107,9 +115,8 @@ def _classify_impl(logs: list[Path], output: Path, config: Optional[Path], quiet
             task = bar.add_task(path.name, total=None)
             try:
                 t0 = time.perf_counter()
-                log, result = _classify_one_log(
-                    path, target, params, lambda done, total: bar.update(task, completed=done, total=total)
-                )
+                log, result = _classify_one_log(path, target, params, lambda done, total: (
+                    _check_interrupted(), bar.update(task, completed=done, total=total)))
             except DynslamError as err:
                 failures += 1
                 bar.console.print(f"error: {err}", markup=False, highlight=False, soft_wrap=True)
@@ -200,9 +207,11 @@ def convert(
     """
     from .errors import DynslamError
     from .io import read_log, write_log
+    from .io.atomic import check_writable
     from .io.mcap import write_mcap_log
 
     try:
+        check_writable(output)
         data = read_log(log, max_range_m=max_range_m, min_range_m=min_range_m,
                         scan_topic=scan_topic, odom_topic=odom_topic)
         if output.suffix.lower() == ".mcap":
@@ -233,17 +242,20 @@ def demo(
     from .sim import demo_scene
     from .viz import plot_labels
 
+    from .io.atomic import all_or_nothing, check_writable
+
     try:
-        output.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        _fail(f"{output}: cannot create the output directory ({err.strerror})")
+        check_writable(output, directory=True)
+    except DynslamError as err:
+        _fail(str(err))
     scene = demo_scene(seed=seed)
     params = Params()
     t0 = time.perf_counter()
     try:
         result = classify_log(scene.log, params)
-        write_labels(output / "demo.labels.npz", result.labels, scene.log.stamps, params.to_json())
-        picture = plot_labels(scene.log, result.labels, output / "demo.png", truth=scene.truth, title="demo")
+        with all_or_nothing(output):
+            write_labels(output / "demo.labels.npz", result.labels, scene.log.stamps, params.to_json())
+            picture = plot_labels(scene.log, result.labels, output / "demo.png", truth=scene.truth, title="demo")
     except DynslamError as err:
         _fail(str(err))
     lab, truth = result.labels, scene.truth
@@ -302,8 +314,11 @@ def simulate(
         return
     if scene is None or output is None:
         _fail("expected a SCENE and --output DIR (or --list)")
+    from .io.atomic import check_writable
+
     overrides = _key_values(set_)
     try:
+        check_writable(output, directory=True)
         sc = make_scene(scene, seed, **overrides)
         stem = f"{scene}-seed{seed}"
         paths = write_scene(sc, output, stem, {"scene": scene, "seed": seed, "overrides": overrides, "truth": True})
@@ -343,6 +358,10 @@ def score(
 
     try:
         t, p = read_labels(truth), read_labels(pred)
+        if t.labels.shape != p.labels.shape:
+            raise DynslamError(
+                f"{pred}: labels have shape {p.labels.shape}, the truth {truth} {t.labels.shape}; expected the same"
+            )
         s = score_labels(t.labels, p.labels)
     except DynslamError as err:
         _fail(str(err))
@@ -377,10 +396,16 @@ def tune(
 
       dynslam tune -o tuned.json --steps 80 && dynslam classify run.log -o run.npz --config tuned.json
     """
+    import math
+
     from .errors import DynslamError
+    from .io.atomic import check_writable
     from .tune import scene_windows, tune as run_tune, write_params
 
+    if steps < 0 or batch < 1 or not (math.isfinite(lr) and lr > 0):
+        _fail(f"--steps {steps}, --batch {batch}, --lr {lr:g}: expected steps >= 0, batch >= 1 and a finite lr > 0")
     try:
+        check_writable(output)
         base = _params(config, {})
         seed_list = [int(s) for s in seeds.split(",") if s.strip()]
         scene_list = [s.strip() for s in scenes.split(",") if s.strip()]
@@ -389,7 +414,8 @@ def tune(
         typer.echo(f"training on {len(train.dist)} windows of {', '.join(scene_list)} (seeds {seeds})")
         every = max(steps // 10, 1)
         result = run_tune(train, base, names=name_list, steps=steps, batch=batch, lr=lr, seed=seed,
-                          callback=lambda k, loss, v: typer.echo(f"step {k + 1:4d}  loss {loss:.4f}") if (k + 1) % every == 0 else None)
+                          callback=lambda k, loss, v: (_check_interrupted(), typer.echo(f"step {k + 1:4d}  loss {loss:.4f}")
+                                                       if (k + 1) % every == 0 else None))
         write_params(output, result.params)
     except ValueError as err:
         _fail(f"expected comma-separated integers for --seeds: {err}")
@@ -426,11 +452,13 @@ def map_command(
 
     from .errors import DynslamError, InputError
     from .io import read_labels, read_log
+    from .io.atomic import check_writable
     from .mapping.odometry import BACKENDS
 
     if odometry not in BACKENDS:
         _fail(f"--odometry {odometry!r}: expected one of {', '.join(BACKENDS)}")
     try:
+        check_writable(output, directory=True)
         params = _params(config, {})
         log = read_log(log_path, max_range_m=params.max_range_m, min_range_m=params.min_range_m)
         lab = None
@@ -445,17 +473,13 @@ def map_command(
 
             lab = classify_log(log, params).labels
         t_classify = time.perf_counter() - t0
-        try:
-            output.mkdir(parents=True, exist_ok=True)
-        except OSError as err:
-            raise InputError(f"{output}: cannot create the output directory ({err.strerror})") from None
         from .mapping import build_map, map_quality
         from .mapping.writers import write_map_outputs
 
         t1 = time.perf_counter()
         result = build_map(log, lab, filtered=not no_filter, backend=odometry, params=params)
         t_map = time.perf_counter() - t1
-        paths = write_map_outputs(output, log, result)
+        paths = write_map_outputs(output, log, result)  # all files (and the directory) or none
     except DynslamError as err:
         _fail(str(err))
     q = map_quality(result.grid)
@@ -511,7 +535,53 @@ def list_params() -> None:
         typer.echo(f"{name} = {default!r}{'  (static)' if static else ''}\n    {doc}")
 
 
+_interrupted = False  # set by a Ctrl-C during a command; see _interruptible
+
+
+def _check_interrupted() -> None:
+    """Raise KeyboardInterrupt if Ctrl-C came during the command. Long loops call this between
+    steps: a KeyboardInterrupt raised while native (XLA) code calls back into Python can be
+    swallowed there, and this flag is not."""
+    if _interrupted:
+        raise KeyboardInterrupt
+
+
+def _interruptible(fn):
+    """Ctrl-C inside a command: one line on stderr and exit status 130. Outputs are written
+    atomically, so an interrupted command leaves none half-written (and no temporary)."""
+    import signal
+
+    def on_sigint(signum, frame):
+        global _interrupted
+        _interrupted = True
+        raise KeyboardInterrupt
+
+    @functools.wraps(fn)
+    def run(*args: Any, **kwargs: Any) -> Any:
+        global _interrupted
+        _interrupted = False
+        # only where Ctrl-C would interrupt anyway (not where SIGINT is ignored, e.g. nohup)
+        ours = signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        previous = signal.signal(signal.SIGINT, on_sigint) if ours else None
+        try:
+            return fn(*args, **kwargs)  # a command that finished has written whole outputs: success
+        except KeyboardInterrupt:
+            typer.echo("interrupted: nothing half-written was left; run the command again", err=True)
+            raise typer.Exit(130) from None
+        finally:
+            if ours:
+                signal.signal(signal.SIGINT, previous)
+
+    return run
+
+
+for _info in app.registered_commands:
+    _info.callback = _interruptible(_info.callback)
+
+
 def main() -> None:
+    """The console script. Ctrl-C exits 130 (typer turns it into that status inside a command;
+    this catches it outside one); outputs are atomic, so nothing half-written is left."""
     try:
         app()
     except KeyboardInterrupt:

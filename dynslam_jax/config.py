@@ -228,6 +228,10 @@ class Params:
     grid_miss_log_odds: float = _field(
         0.4, "log-odds removed from each cell a beam passes through", static=False
     )
+    grid_max_cells: int = _field(
+        100_000_000, "largest occupancy grid accepted (cells; 16 bytes each): a log whose path and "
+        "beams span more is refused with an error naming the extent, not run out of memory", static=True
+    )
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -269,6 +273,7 @@ class Params:
             "grid_resolution_m": np.isfinite(self.grid_resolution_m) and self.grid_resolution_m > 0,
             "grid_hit_log_odds": np.isfinite(self.grid_hit_log_odds) and self.grid_hit_log_odds > 0,
             "grid_miss_log_odds": np.isfinite(self.grid_miss_log_odds) and self.grid_miss_log_odds > 0,
+            "grid_max_cells": self.grid_max_cells >= 1,
         }
         for name, ok in checks.items():
             if not ok:

@@ -4,13 +4,22 @@ Every failure a user can cause (a bad file, a bad parameter, a log too short for
 requested window) raises a subclass of :class:`DynslamError`. Its message is one line that
 names the file (and line, where there is one) and says what was expected; the CLI prints it
 as it is and exits non-zero. Anything else escaping the library is a bug.
+
+The hierarchy::
+
+    DynslamError
+      LogFormatError   a log, trajectory or other input file cannot be read (file, line, problem)
+      ConfigError      a parameter or configuration file is not acceptable
+      InputError       inputs that are well-formed but cannot be processed (a log shorter than
+                       the window, labels of the wrong shape, a map that would be too large)
+        OutputError    an output cannot be written there (missing or unwritable directory)
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["DynslamError", "LogFormatError", "ConfigError", "InputError"]
+__all__ = ["DynslamError", "LogFormatError", "ConfigError", "InputError", "OutputError"]
 
 
 class DynslamError(Exception):
@@ -34,3 +43,8 @@ class ConfigError(DynslamError):
 
 class InputError(DynslamError):
     """Inputs that are well-formed but cannot be processed (e.g. a log too short)."""
+
+
+class OutputError(InputError):
+    """An output cannot be written where it was asked for (the directory is missing, is a file,
+    or is not writable). Raised before any work is done where the caller checks first."""

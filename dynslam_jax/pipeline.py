@@ -14,7 +14,7 @@ from .core.energy import couplings
 from .core.features import WindowFeatures, point_features, window_features
 from .core.projective import projective_features
 from .core.windows import PointWindowBatch, WindowBatch, gather_point_windows, gather_windows, window_indices
-from .errors import ConfigError
+from .errors import ConfigError, InputError
 from .log import CloudLog, LaserLog
 from .solvers import solve_couplings
 from .solvers.base import REGISTRY
@@ -148,6 +148,27 @@ def _chunk_size(n_windows: int, chunk_windows: int) -> int:
     return min(size, chunk_windows)
 
 
+def check_length(n_scans: int, window: int, source: str) -> None:
+    """Raise :class:`InputError` naming ``source`` if a log of ``n_scans`` is too short for
+    ``window``.
+
+    A log shorter than the window is an error, not a silently shortened window: the labels
+    would come from a different method than the parameters (and the output's ``params``)
+    say. The message gives the largest window the log allows.
+    """
+    if n_scans >= window + 1:
+        return
+    if n_scans < 2:
+        raise InputError(
+            f"{source}: the log has {n_scans} scan(s); classifying needs at least 2 (each scan is "
+            f"compared with others)"
+        )
+    raise InputError(
+        f"{source}: the log has {n_scans} scans; a window of {window} scans needs at least {window + 1} scans "
+        f"(use window {n_scans - 1} or less)"
+    )
+
+
 def _check_solver(params: Params, n_players: int) -> None:
     solver = REGISTRY[params.solver]
     if solver.max_n is not None and n_players > solver.max_n:
@@ -183,8 +204,20 @@ def classify_log(
     Windows are processed in chunks of ``params.chunk_windows`` (the last padded), so memory
     is bounded whatever the log's length and every chunk reuses one compiled program.
     ``progress(done, total)`` is called after each chunk, with scans as the unit.
+
+    Degenerate windows are defined, never NaN: a window with no players (nothing matched in
+    every companion) labels its valid beams ``params.unmatched`` and the rest -1; a window
+    whose players form one group (all static, all moving alike, zero spread, identical
+    points, one player, a robot standing still) labels all of them static (0), because the
+    one-group labelling has the least energy (0) and the larger-size group is the static one;
+    sizes are 1/max(sigma, sigma_min), finite when the spread is zero.
+
+    Raises:
+      InputError: the log has fewer than ``window + 1`` scans (the message names the log).
+      ConfigError: the solver cannot take this many beams.
     """
     params = params or Params()
+    check_length(log.n_scans, params.window, log.source)
     _check_solver(params, log.n_beams)
     if params.association == "projective":
         steps = np.diff(log.beam_angles_rad)
@@ -230,6 +263,7 @@ def classify_cloud_log(
       -1 padding (a cloud with fewer points than players).
     """
     params = params or Params()
+    check_length(log.n_scans, params.window, log.source)
     _check_solver(params, log.n_players)
     ref, nbr = window_indices(log.n_scans, params.window)
     chunk = _chunk_size(len(ref), chunk_for(log.n_players, params))

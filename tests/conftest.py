@@ -10,7 +10,17 @@ import pytest
 jax.config.update("jax_numpy_dtype_promotion", "strict")
 jax.config.update("jax_numpy_rank_promotion", "raise")
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+def _data_dir() -> Path:
+    """``shared/data`` beside the project, or beside a folder above it (a worktree under
+    ``wt/`` sees the same data as the main checkout)."""
+    here = Path(__file__).resolve().parents[1]
+    for base in here.parents:
+        if (base / "shared" / "data").is_dir():
+            return base / "shared" / "data"
+    return here.parent / "shared" / "data"
+
+
+DATA = _data_dir()
 REAL_LOGS = {"robotdata1.log": 713, "run_1.log": 915}
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import zipfile
+import zlib
 from pathlib import Path
 from typing import NamedTuple
 
@@ -44,15 +45,52 @@ def write_labels(path: str | Path, labels: np.ndarray, stamps: np.ndarray, param
 
 
 def read_labels(path: str | Path) -> LabelsFile:
-    """Read a labels file, checking the contract."""
+    """Read a labels file, checking the contract.
+
+    Raises:
+      InputError: one line naming the file, if it is missing, not an .npz (empty, truncated,
+        garbage), lacks a key, has labels that are not int8 (n_scans, n_beams) in {-1, 0, 1},
+        stamps that are not (n_scans,) finite numbers, or params that are not a JSON object.
+    """
     path = Path(path)
+    expected = "expected an .npz with labels, stamps and params (the labels contract)"
+    if not path.exists():
+        raise InputError(f"{path}: no such labels file")
     try:
         with np.load(path, allow_pickle=False) as data:
-            labels, stamps, params = data["labels"], data["stamps"], str(data["params"])
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such labels file") from None
-    except (KeyError, ValueError, OSError, zipfile.BadZipFile) as err:
-        raise InputError(f"{path}: not a labels file (expected .npz with labels, stamps, params): {err}") from None
+            if not hasattr(data, "files"):  # a bare .npy array
+                raise InputError(f"{path}: not a labels file; {expected}")
+            missing = [k for k in ("labels", "stamps", "params") if k not in data.files]
+            if missing:
+                raise InputError(f"{path}: not a labels file (no {', '.join(missing)}); {expected}")
+            labels, stamps, params = data["labels"], data["stamps"], data["params"]
+    except InputError:
+        raise
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error, KeyError) as err:
+        # np.load takes anything that is not a zip or .npy for a pickle and refuses it
+        if path.is_dir():
+            brief = "a directory"
+        elif path.stat().st_size == 0:
+            brief = "empty file"
+        elif isinstance(err, (ValueError, zipfile.BadZipFile)):
+            brief = "not an .npz archive"
+        else:
+            brief = f"truncated or corrupt: {type(err).__name__}"
+        raise InputError(f"{path}: not a labels file ({brief}); {expected}") from None
     if labels.dtype != np.int8 or labels.ndim != 2 or stamps.shape != labels.shape[:1]:
-        raise InputError(f"{path}: labels must be int8 (n_scans, n_beams) with stamps (n_scans,)")
-    return LabelsFile(labels, stamps, json.loads(params))
+        raise InputError(
+            f"{path}: labels must be int8 (n_scans, n_beams) with stamps (n_scans,); found labels "
+            f"{labels.dtype} {labels.shape}, stamps {stamps.shape}"
+        )
+    if not np.isin(labels, (STATIC, DYNAMIC, NO_RETURN)).all():
+        bad = labels[~np.isin(labels, (STATIC, DYNAMIC, NO_RETURN))][0]
+        raise InputError(f"{path}: a label is {int(bad)}; expected 0 static, 1 dynamic or -1 no return")
+    if stamps.dtype.kind not in "fiu" or not np.all(np.isfinite(stamps)):
+        raise InputError(f"{path}: stamps must be finite numbers")
+    try:
+        meta = json.loads(str(params))
+    except ValueError:
+        raise InputError(f"{path}: params is not valid JSON; {expected}") from None
+    if not isinstance(meta, dict):
+        raise InputError(f"{path}: params must be a JSON object of parameter names and values")
+    return LabelsFile(labels, stamps.astype(np.float64), meta)

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import io
 import math
 import struct
 from pathlib import Path
@@ -77,8 +78,16 @@ DYNAMIC_TOPIC = "/scan/dynamic"
 LABELLED_SUFFIX = "/labelled"  # a cloud topic's labelled copy: <topic>/labelled
 _NS = 1_000_000_000
 
-# Errors the mcap and zstandard/lz4 libraries raise on a damaged file.
-_DAMAGE = (McapError, struct.error, EOFError, ValueError, KeyError, IndexError, UnicodeDecodeError, RuntimeError)
+# Errors the mcap and zstandard/lz4 libraries raise on a damaged file (lz4 raises RuntimeError).
+try:
+    from zstandard import ZstdError as _ZstdError
+except ImportError:  # pragma: no cover - zstandard comes with mcap's zstd support
+    class _ZstdError(Exception):
+        pass
+_DAMAGE = (
+    McapError, struct.error, EOFError, ValueError, KeyError, IndexError, UnicodeDecodeError, RuntimeError,
+    _ZstdError, OverflowError, MemoryError, OSError,  # OSError: a seek past the end of a tiny file
+)
 
 
 # ------------------------------------------------------------------------------ file access
@@ -195,6 +204,19 @@ def _pick(path: Path, cat: _Catalog, given: str, wanted: tuple[str, ...], flag: 
     return found
 
 
+@contextlib.contextmanager
+def _message_fields(path: Path, channel, message) -> Iterator[None]:
+    """Reading a decoded message's fields: a message whose schema lacks the fields of its type
+    (a damaged or foreign definition) becomes a LogFormatError, not an AttributeError."""
+    try:
+        yield
+    except (AttributeError, TypeError) as err:
+        raise LogFormatError(
+            path, f"topic {channel.topic}: message at log time {message.log_time} ns does not have the fields "
+            f"of its type ({_brief(err)})"
+        ) from None
+
+
 class _Decoder:
     def __init__(self, path: Path):
         self.path = path
@@ -202,7 +224,9 @@ class _Decoder:
 
     def __call__(self, schema, channel, message):
         try:
-            fn = self.factory.decoder_for(channel.message_encoding, schema)
+            # the vendored ROS message parser prints to stderr before it raises on a bad schema
+            with contextlib.redirect_stderr(io.StringIO()):
+                fn = self.factory.decoder_for(channel.message_encoding, schema)
             if fn is None:
                 raise LogFormatError(
                     self.path, f"topic {channel.topic}: cannot decode {channel.message_encoding!r} messages without a ros2msg schema"
@@ -365,10 +389,11 @@ def _load_odometry(path: Path, reader, cat: _Catalog, odom_topic: str, decode: _
         topics.append("/tf")  # the sensor mount may be published on /tf too
     for schema, channel, message in _iter_raw(path, reader, topics):
         msg = decode(schema, channel, message)
-        if channel.topic == topic and odo.kind == "odometry":
-            odo.add_odometry(msg, message.log_time)
-        else:
-            odo.add_tf(msg, static=channel.topic == "/tf_static")
+        with _message_fields(path, channel, message):
+            if channel.topic == topic and odo.kind == "odometry":
+                odo.add_odometry(msg, message.log_time)
+            else:
+                odo.add_tf(msg, static=channel.topic == "/tf_static")
     if odo.kind == "odometry" and odo.odom is None:
         raise LogFormatError(path, f"topic {topic} has no messages")
     return odo
@@ -391,6 +416,12 @@ def _sorted_unique(path: Path, stamps: np.ndarray, what: str) -> np.ndarray:
         k = int(np.argmax(s[1:] <= s[:-1]))
         raise LogFormatError(path, f"two {what} messages have the same header stamp {s[k]:.9f} s")
     return order
+
+
+def _check_finite_poses(path: Path, poses: np.ndarray) -> None:
+    if not np.all(np.isfinite(poses)):
+        k = int(np.argmax(~np.all(np.isfinite(poses.reshape(len(poses), -1)), axis=1)))
+        raise LogFormatError(path, f"the odometry gives a NaN or infinite pose for scan {k + 1}; expected finite poses")
 
 
 # ------------------------------------------------------------------------------ laser scans
@@ -455,8 +486,15 @@ def read_mcap_scans(
         stamps, frames, ranges, rmin, rmax, geometry = [], [], [], [], [], None
         for k, (schema, channel, message) in enumerate(_iter_raw(path, reader, [topic])):
             msg = decode(schema, channel, message)
-            r = np.asarray(msg.ranges, np.float32)
-            geo = (len(r), float(msg.angle_min), float(msg.angle_increment))
+            with _message_fields(path, channel, message):
+                r = np.asarray(msg.ranges, np.float32)
+                geo = (len(r), float(msg.angle_min), float(msg.angle_increment))
+                stamp, frame = _stamp(msg.header, message.log_time), _frame(msg.header.frame_id)
+                lo, hi = float(msg.range_min), float(msg.range_max)
+            if not (math.isfinite(geo[1]) and math.isfinite(geo[2])):
+                raise LogFormatError(
+                    path, f"{topic} message {k + 1}: angle_min {geo[1]:g}, angle_increment {geo[2]:g}; expected finite angles"
+                )
             if geometry is None:
                 geometry = geo
             elif geo[0] != geometry[0] or abs(geo[1] - geometry[1]) > 1e-6 or abs(geo[2] - geometry[2]) > 1e-9:
@@ -465,11 +503,11 @@ def read_mcap_scans(
                     f"the first scan has {geometry[0]} from {geometry[1]:.6f} by {geometry[2]:.6g}; "
                     "expected every scan alike"
                 )
-            stamps.append(_stamp(msg.header, message.log_time))
-            frames.append(_frame(msg.header.frame_id))
+            stamps.append(stamp)
+            frames.append(frame)
             ranges.append(r)
-            rmin.append(float(msg.range_min))
-            rmax.append(float(msg.range_max))
+            rmin.append(lo)
+            rmax.append(hi)
         if not ranges:
             raise LogFormatError(path, f"topic {topic} has no messages (no scans)")
         if geometry[0] == 0:
@@ -488,11 +526,13 @@ def read_mcap_scans(
     with np.errstate(invalid="ignore"):
         valid = np.isfinite(table) & (table >= lo) & (table <= hi) & (table > min_range_m) & (table < max_range_m)
     n, a0, da = geometry
+    poses = odo.poses_se2(edges, stamps_a)
+    _check_finite_poses(path, poses)
     log = LaserLog(
         ranges_m=table,
         valid=valid,
         beam_angles_rad=np.float64(a0) + np.arange(n) * np.float64(da),
-        laser_poses=odo.poses_se2(edges, stamps_a),
+        laser_poses=poses,
         stamps=stamps_a,
         source=str(path),
     )
@@ -573,11 +613,12 @@ def read_mcap_clouds(
         stamps, clouds, frame = [], [], None
         for k, (schema, channel, message) in enumerate(_iter_raw(path, reader, [topic])):
             msg = decode(schema, channel, message)
-            xyz = cloud_xyz(msg, path, f"{topic} message {k + 1}: ")
-            rng = np.linalg.norm(xyz, axis=1)
-            clouds.append(xyz[(rng > min_range_m) & (rng < max_range_m)])
-            stamps.append(_stamp(msg.header, message.log_time))
-            frame = frame if frame is not None else _frame(msg.header.frame_id)
+            with _message_fields(path, channel, message):
+                xyz = cloud_xyz(msg, path, f"{topic} message {k + 1}: ")
+                rng = np.linalg.norm(xyz, axis=1)
+                clouds.append(xyz[(rng > min_range_m) & (rng < max_range_m)])
+                stamps.append(_stamp(msg.header, message.log_time))
+                frame = frame if frame is not None else _frame(msg.header.frame_id)
         if not clouds:
             raise LogFormatError(path, f"topic {topic} has no messages (no clouds)")
         odo = _load_odometry(path, reader, cat, odom_topic, decode, required=False)
@@ -588,6 +629,7 @@ def read_mcap_clouds(
         edges = odo.edges_for(frame, _frame(odom_frame))
         order = order[_in_span(path, stamps_a[order], odo.span(edges), "cloud")]
         poses = odo.poses_se3(edges, stamps_a[order])
+        _check_finite_poses(path, poses)
         pose_source = odo.kind
     else:
         poses = kiss_icp_poses([clouds[i] for i in order], max_range_m=max_range_m, min_range_m=min_range_m, voxel_m=icp_voxel_m)
@@ -797,11 +839,12 @@ def write_labelled_copy(
             if k is None:
                 continue  # a scan outside the odometry's span: not classified
             msg = decode(sch, channel, message)
-            if is_cloud:
-                pts, ok = read.log.players()
-                extra = [_labelled_cloud(msg, pts[k][ok[k]], labels[k][ok[k]])]
-            else:
-                extra = _labelled_scans(msg, labels[k])
+            with _message_fields(src, channel, message):
+                if is_cloud:
+                    pts, ok = read.log.players()
+                    extra = [_labelled_cloud(msg, pts[k][ok[k]], labels[k][ok[k]])]
+                else:
+                    extra = _labelled_scans(msg, labels[k])
             for cid, m in zip(out, extra):
                 w.add_message(cid, message.log_time, encode(m), message.publish_time, message.sequence)
         try:

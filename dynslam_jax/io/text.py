@@ -24,6 +24,10 @@ from ..log import LaserLog
 __all__ = ["read_text_log", "write_text_log", "beam_angles"]
 
 CM = 0.01  # metres per centimetre
+#: Largest accepted magnitude of a range or a pose coordinate (centimetres: 10,000 km) or angle
+#: (radians). Larger values are corrupt data; past float32's range they would become
+#: infinities downstream.
+MAX_ABS_CM = 1e9
 
 
 def beam_angles(n_beams: int) -> np.ndarray:
@@ -61,8 +65,11 @@ def read_text_log(
     Raises:
       LogFormatError: naming the file, the line and what was expected, for an unreadable or
         non-text file, an unknown record, a wrong field count, a non-number, a NaN/inf value,
-        a negative range, a beam count that changes, a time that does not increase, or no
-        ``L`` record at all.
+        a negative range, a range, pose coordinate or angle beyond ``MAX_ABS_CM`` (corrupt), a beam
+        count that changes, a time that does not increase (duplicate or decreasing stamps),
+        or no ``L`` record at all. A last line cut inside its final time stamp still reads as
+        a valid (shorter) number and cannot be told apart; every other cut loses fields and
+        is reported.
     """
     path = Path(path)
     try:
@@ -120,6 +127,14 @@ def read_text_log(
             col = int(np.argmin(np.isfinite(values))) + 2
             raise LogFormatError(
                 path, f"field {col} of the L record is NaN or infinite; expected a finite number", lineno
+            )
+        big = np.abs(values[:-1]) > MAX_ABS_CM
+        if np.any(big):
+            k = int(np.argmax(big))
+            what = f"range {k - 5}" if k >= 6 else f"pose field {k + 2}"
+            unit = "rad" if k in (2, 5) else "cm"
+            raise LogFormatError(
+                path, f"{what} is {values[k]:g} {unit}; expected a magnitude below {MAX_ABS_CM:g} (corrupt value)", lineno
             )
         ranges = values[6:-1]
         if np.any(ranges < 0):

@@ -14,6 +14,7 @@ import numpy as np
 from scipy.special import expit
 
 from ..config import Params
+from ..errors import InputError
 
 __all__ = [
     "OccupancyGrid", "BeamUse", "beam_use", "occupancy_grid", "probabilities", "cell_states",
@@ -65,12 +66,21 @@ def beam_use(ranges_m: np.ndarray, valid: np.ndarray, static: np.ndarray, params
     return BeamUse(hit, free, np.where(free, free_range, 0.0))
 
 
-def _extent(poses: np.ndarray, ends: np.ndarray, res: float, margin_m: float = 1.0):
+def _extent(poses: np.ndarray, ends: np.ndarray, res: float, margin_m: float = 1.0, max_cells: int | None = None):
     pts = np.concatenate([poses[:, :2], ends.reshape(-1, 2)])
-    pts = pts[np.isfinite(pts[:, 0])]
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if not len(pts):
+        raise InputError("no finite pose or beam endpoint to build a map from")
     lo = np.floor((pts.min(axis=0) - margin_m) / res) * res
     hi = pts.max(axis=0) + margin_m
-    shape = np.ceil((hi - lo) / res).astype(int)
+    cells = np.ceil((hi - lo) / res)  # float: a huge extent must not overflow an int cast
+    if max_cells is not None and float(cells[0]) * float(cells[1]) > max_cells:
+        span = hi - lo
+        raise InputError(
+            f"the map would be {cells[0]:.3g} x {cells[1]:.3g} cells of {res} m ({span[0]:.4g} m x {span[1]:.4g} m); "
+            f"expected at most grid_max_cells={max_cells} (raise grid_resolution_m or check the odometry)"
+        )
+    shape = cells.astype(int)
     return lo, (int(shape[1]), int(shape[0]))  # (H, W)
 
 
@@ -106,7 +116,7 @@ def occupancy_grid(
     any_beam = use.free | use.hit
     reach = np.where(use.hit, r, use.free_range_m)
     ends = np.where(any_beam[..., None], origin + reach[..., None] * dirs, np.nan)
-    lo, (H, W) = _extent(poses, ends, res)
+    lo, (H, W) = _extent(poses, ends, res, max_cells=p.grid_max_cells)
 
     def cell(xy: np.ndarray) -> np.ndarray:
         ij = np.floor((xy - lo) / res).astype(np.int64)

@@ -13,7 +13,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..io.atomic import atomic_path
+from ..io.atomic import all_or_nothing, atomic_path
 from ..io.tum import write_tum
 from ..log import LaserLog
 from .grid import FREE_THRESH, OCCUPIED_THRESH, OccupancyGrid, cell_states
@@ -140,13 +140,15 @@ def write_comparison_png(path: str | Path, grids: Sequence[OccupancyGrid], title
 
 
 def write_map_outputs(directory: str | Path, log: LaserLog, result: MapResult) -> list[Path]:
-    """Write :data:`OUTPUT_FILES` into ``directory`` (which must exist); returns their paths."""
+    """Write :data:`OUTPUT_FILES` into ``directory`` (created if missing), all of them or none;
+    returns their paths."""
     d = Path(directory)
     paths = [d / name for name in OUTPUT_FILES]
     image = map_image(result.grid)
-    write_tum(paths[0], log.stamps, result.odometry.poses)
-    write_pgm(paths[1], image)
-    write_map_yaml(paths[2], result.grid, image_name=paths[1].name)
-    write_png_gray(paths[3], image)
-    write_labels_png(paths[4], log, result)
+    with all_or_nothing(d):
+        write_tum(paths[0], log.stamps, result.odometry.poses)
+        write_pgm(paths[1], image)
+        write_map_yaml(paths[2], result.grid, image_name=paths[1].name)
+        write_png_gray(paths[3], image)
+        write_labels_png(paths[4], log, result)
     return paths

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io.atomic import atomic_path
+from ..io.atomic import all_or_nothing, atomic_path
 from ..io.labels import write_labels
 from ..io.text import write_text_log
 from .demo import Scene
@@ -33,13 +33,14 @@ def write_tum(path: str | Path, stamps: np.ndarray, poses: np.ndarray) -> None:
 
 def write_scene(scene: Scene, directory: str | Path, stem: str, description: dict) -> dict[str, Path]:
     """Write ``scene`` under ``directory`` as ``stem.log`` (CARMEN text, odometry poses),
-    ``stem.truth.npz`` (labels contract; ``params`` holds ``description``) and ``stem.tum``.
+    ``stem.truth.npz`` (labels contract; ``params`` holds ``description``) and ``stem.tum``,
+    all three or none (``directory`` is created if missing).
 
     Returns the paths by kind ('log', 'truth', 'poses').
     """
     paths = scene_paths(directory, stem)
-    Path(directory).mkdir(parents=True, exist_ok=True)
-    write_text_log(scene.log, paths["log"])
-    write_labels(paths["truth"], scene.truth, scene.log.stamps, json.dumps(description, sort_keys=True))
-    write_tum(paths["poses"], scene.log.stamps, scene.true_poses)
+    with all_or_nothing(directory):  # the three files appear together or not at all
+        write_text_log(scene.log, paths["log"])
+        write_labels(paths["truth"], scene.truth, scene.log.stamps, json.dumps(description, sort_keys=True))
+        write_tum(paths["poses"], scene.log.stamps, scene.true_poses)
     return paths
