@@ -592,7 +592,7 @@ def test_ctrl_c_leaves_no_partial_output_and_a_rerun_completes(tmp_path):
 def test_a_map_too_large_for_memory_is_refused_with_its_extent(small, tmp_path):
     """Poses far apart (5,000 km, within the reader's bound) would need a grid of ~1e16 cells."""
     _, lines, _ = small
-    far = _set_field(lines[6], 1, "5e8")
+    far = _set_field(lines[6], 4, "5e8")  # the laser x
     log = _write(tmp_path / "far.log", "".join(lines[:6]) + far + "".join(lines[7:]))
     before = _files(tmp_path)
     res = runner.invoke(app, ["map", str(log), "-o", str(tmp_path / "m"), "--no-filter"])
