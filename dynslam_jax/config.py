@@ -229,7 +229,7 @@ class Params:
         0.4, "log-odds removed from each cell a beam passes through", static=False
     )
     grid_max_cells: int = _field(
-        100_000_000, "largest occupancy grid accepted (cells; 16 bytes each): a log whose path and "
+        100_000_000, "largest occupancy grid accepted, cells: a log whose path and "
         "beams span more is refused with an error naming the extent, not run out of memory", static=True
     )
 

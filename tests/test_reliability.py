@@ -556,10 +556,10 @@ def test_cli_twice_gives_identical_files(small, tmp_path):
 # ------------------------------------------------------------------------------ Ctrl-C
 
 
-def _default_sigint() -> None:  # pragma: no cover - runs in the child
-    # A shell's background job inherits SIGINT ignored, and Python then installs no handler;
-    # a user at a terminal has the default, which is what this restores.
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
+# A shell's background job inherits SIGINT ignored, and Python then installs no handler; a user
+# at a terminal has Python's default handler, which this launcher restores before running the CLI.
+_LAUNCH = ("import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+           "sys.argv = ['dynslam'] + sys.argv[1:]; runpy.run_module('dynslam_jax.cli', run_name='__main__')")
 
 
 def test_ctrl_c_leaves_no_partial_output_and_a_rerun_completes(tmp_path):
@@ -567,11 +567,11 @@ def test_ctrl_c_leaves_no_partial_output_and_a_rerun_completes(tmp_path):
     log = tmp_path / "long.log"
     write_text_log(sc.log, log)
     out = tmp_path / "long.labels.npz"
-    cmd = [sys.executable, "-m", "dynslam_jax.cli", "classify", str(log), "-o", str(out)]
+    cmd = [sys.executable, "-c", _LAUNCH, "classify", str(log), "-o", str(out)]
     # TTY_COMPATIBLE makes rich draw its progress bar into the pipe: the count "/2000" shows
     # that the log was read and classification has begun.
     env = dict(os.environ, PYTHONPATH=str(ROOT), TTY_COMPATIBLE="1", COLUMNS="100")
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, preexec_fn=_default_sigint)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
     os.set_blocking(proc.stdout.fileno(), False)
     seen, t0 = b"", time.monotonic()
     while proc.poll() is None and b"/2000" not in seen and time.monotonic() - t0 < 120:
