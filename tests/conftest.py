@@ -11,8 +11,18 @@ import pytest
 jax.config.update("jax_numpy_dtype_promotion", "strict")
 jax.config.update("jax_numpy_rank_promotion", "raise")
 
-# the real logs sit beside the checkout; DYNSLAM_DATA points elsewhere (e.g. from a worktree)
-DATA = Path(os.environ.get("DYNSLAM_DATA", Path(__file__).resolve().parents[1].parent / "shared" / "data"))
+def _data_dir() -> Path:
+    """``shared/data`` beside the project, or beside a folder above it (a worktree under
+    ``wt/`` sees the same data as the main checkout)."""
+    here = Path(__file__).resolve().parents[1]
+    for base in here.parents:
+        if (base / "shared" / "data").is_dir():
+            return base / "shared" / "data"
+    return here.parent / "shared" / "data"
+
+
+# DYNSLAM_DATA points elsewhere if the logs are not beside the checkout
+DATA = Path(os.environ["DYNSLAM_DATA"]) if os.environ.get("DYNSLAM_DATA") else _data_dir()
 REAL_LOGS = {"robotdata1.log": 713, "run_1.log": 915}
 
 
