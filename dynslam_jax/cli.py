@@ -102,9 +102,16 @@ def _classify_signature() -> inspect.Signature:
     ]
     for name, default, _static, doc in Params.describe():
         kind = type(default)
+        flag = f"--{name.replace('_', '-')}"
+        if kind is bool:
+            flag = f"{flag}/--no-{name.replace('_', '-')}"
+        if name == "solver":
+            from .solvers import SOLVERS
+
+            doc = f"{doc}: {', '.join(SOLVERS)}"
         params.append(inspect.Parameter(
             name, inspect.Parameter.KEYWORD_ONLY, annotation=Optional[kind],
-            default=typer.Option(None, f"--{name.replace('_', '-')}", help=f"{doc} \\[default: {default}]",
+            default=typer.Option(None, flag, help=f"{doc} \\[default: {default}]",
                                  show_default=False, rich_help_panel="Parameters"),
         ))
     return inspect.Signature(params)

@@ -91,7 +91,14 @@ class Params:
         "icm", "energy minimiser, one of dynslam_jax.SOLVERS", static=True
     )
     max_sweeps: int = _field(
-        10, "bound on the sweeps of single-flip descent", static=True
+        10, "bound on the sweeps of single-flip descent (icm, icm_random; the other solvers use "
+        "their own bounds)", static=True
+    )
+    nonempty: bool = _field(
+        False,
+        "require both groups to have a player in every window (the paper's Eq. 14); off: a "
+        "window where nothing moves may end all static (see README, Solvers)",
+        static=True,
     )
     # --- execution -------------------------------------------------------------------------
     chunk_windows: int = _field(
@@ -161,6 +168,11 @@ class Params:
         typed = {}
         for key, value in data.items():
             kind = type(names[key].default)
+            if kind is bool:
+                if not isinstance(value, bool):
+                    raise ConfigError(f"{source}: parameter {key}={value!r}: expected true or false")
+                typed[key] = value
+                continue
             try:
                 typed[key] = kind(value) if kind is not str else str(value)
             except (TypeError, ValueError):

@@ -47,19 +47,22 @@ def initial_labels(feats: WindowFeatures, mode: str, threshold) -> jnp.ndarray:
     return (by_threshold & feats.player).astype(jnp.int8)
 
 
-def _classify_one(batch_row, angles, num: NumericParams, key, *, solver, max_iter, init, unmatched):
+def _classify_one(batch_row, angles, num: NumericParams, key, *, solver, max_iter, init, unmatched, nonempty):
     ranges_ref, valid_ref, ranges_nbr, valid_nbr, rel_pose, travelled = batch_row
     feats = window_features(ranges_ref, valid_ref, ranges_nbr, valid_nbr, rel_pose, travelled, angles, num)
     J = couplings(feats.propensity, feats.sizes, feats.player)
     x0 = initial_labels(feats, init, num.init_threshold)
-    res = solve_couplings(J, feats.player, x0, feats.sizes, key, method=solver, max_iter=max_iter)
+    res = solve_couplings(J, feats.player, x0, feats.sizes, key, method=solver, max_iter=max_iter,
+                          nonempty=nonempty, d=feats.d)
     other = jnp.int8(1 if unmatched == "dynamic" else 0)
     labels = jnp.where(valid_ref, jnp.where(feats.player, res.labels, other), jnp.int8(-1))
     return labels.astype(jnp.int8), res.energy, res.iterations, res.status, jnp.sum(feats.player, dtype=jnp.int32)
 
 
-@partial(jax.jit, static_argnames=("solver", "max_iter", "init", "unmatched"))
-def classify_windows(batch: WindowBatch, angles, num: NumericParams, keys, *, solver, max_iter, init, unmatched):
+@partial(jax.jit, static_argnames=("solver", "max_iter", "init", "unmatched", "nonempty"))
+def classify_windows(
+    batch: WindowBatch, angles, num: NumericParams, keys, *, solver, max_iter, init, unmatched, nonempty=False
+):
     """Labels of the reference beams of a batch of windows (compiled once per shape).
 
     Args:
@@ -71,8 +74,16 @@ def classify_windows(batch: WindowBatch, angles, num: NumericParams, keys, *, so
     Returns:
       labels (C, B) int8, energy (C,), iterations (C,), status (C,), n_players (C,).
     """
-    fn = partial(_classify_one, solver=solver, max_iter=max_iter, init=init, unmatched=unmatched)
+    fn = partial(_classify_one, solver=solver, max_iter=max_iter, init=init, unmatched=unmatched, nonempty=nonempty)
     return jax.vmap(fn, in_axes=(0, None, None, 0))(tuple(batch), angles, num, keys)
+
+
+def _max_iter(params: Params) -> int:
+    """The solver's iteration bound: ``max_sweeps`` for the sweep-based descents (the
+    default ICM's bound, unchanged), the method's own default for the others."""
+    if params.solver in ("icm", "icm_random"):
+        return params.max_sweeps
+    return REGISTRY[params.solver].default_max_iter
 
 
 def _chunk_size(n_windows: int, chunk_windows: int) -> int:
@@ -109,7 +120,8 @@ def classify_log(
     angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
     num = params.numeric()
     keys = jax.random.split(jax.random.PRNGKey(seed), n)
-    static = dict(solver=params.solver, max_iter=params.max_sweeps, init=params.init, unmatched=params.unmatched)
+    static = dict(solver=params.solver, max_iter=_max_iter(params), init=params.init,
+                  unmatched=params.unmatched, nonempty=params.nonempty)
 
     outs = []
     for start in range(0, n, chunk):

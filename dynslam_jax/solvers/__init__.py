@@ -1,4 +1,5 @@
-"""Energy minimisers behind one interface: :func:`solve` and the names in :data:`SOLVERS`."""
+"""Energy minimisers behind one interface: :func:`solve`, the names in :data:`SOLVERS`
+(minimisers) and :data:`BASELINES` (labellers that do not minimise E)."""
 
 from __future__ import annotations
 
@@ -10,52 +11,100 @@ import numpy as np
 
 from ..core.energy import couplings
 from ..errors import ConfigError
-from . import exact as _exact  # noqa: F401  (registers)
-from . import icm as _icm  # noqa: F401  (registers)
-from .base import CONVERGED, MAX_ITER, REGISTRY, SolveResult, finish
+# Registration order is the order of SOLVERS and BASELINES.
+from . import icm as _icm  # noqa: F401, I001  (registers icm, icm_random)
+from . import parallel as _parallel  # noqa: F401
+from . import mean_field as _mean_field  # noqa: F401
+from . import relaxation as _relaxation  # noqa: F401
+from . import seeded as _seeded  # noqa: F401  (registers seeded, seeded_unpolished)
+from . import exact as _exact  # noqa: F401
+from . import baselines as _baselines  # noqa: F401  (registers kmeans, threshold)
+from .base import (
+    CONVERGED, INFEASIBLE, MAX_ITER, REGISTRY, Aux, SolveResult, finish, make_nonempty, n_players,
+)
 
-__all__ = ["SOLVERS", "SolveResult", "solve", "solve_couplings", "CONVERGED", "MAX_ITER"]
+__all__ = [
+    "SOLVERS", "BASELINES", "SolveResult", "Aux", "solve", "solve_couplings", "CONVERGED",
+    "MAX_ITER", "INFEASIBLE",
+]
 
-#: Names of the available minimisers, for ``solve(method=...)`` and ``--solver``.
-SOLVERS: tuple[str, ...] = tuple(REGISTRY)
+#: Names of the minimisers, for ``solve(method=...)`` and ``--solver``.
+SOLVERS: tuple[str, ...] = tuple(k for k, v in REGISTRY.items() if v.kind == "solver")
+#: Names of the baselines (not minimisers), also accepted by ``solve(method=...)``.
+BASELINES: tuple[str, ...] = tuple(k for k, v in REGISTRY.items() if v.kind == "baseline")
 
 
-def solve_couplings(J, mask, x0, sizes, key, *, method: str, max_iter: int) -> SolveResult:
-    """Run ``method`` on one problem given by its couplings (traceable; vmap for batches)."""
-    x, it, status = REGISTRY[method].fn(J, mask, x0, key, max_iter)
+def solve_couplings(
+    J, mask, x0, sizes, key, *, method: str, max_iter: int, nonempty: bool = False, d=None
+) -> SolveResult:
+    """Run ``method`` on one problem given by its couplings (traceable; vmap for batches).
+
+    Args:
+      J: (n, n) couplings; mask (n,) players; x0 (n,) int8 start; sizes (n,); key a PRNG key.
+      method: a name in REGISTRY; max_iter: its static iteration bound.
+      nonempty: static; both groups must keep a player. A one-group start is first moved to
+        the best labelling one flip away, and so is a one-group result; with fewer than two
+        players the status is INFEASIBLE.
+      d: (t, n) normalised displacements, for the methods that need them.
+    """
+    solver = REGISTRY[method]
+    if d is None:
+        if solver.needs_d:
+            raise ValueError(f"method {method!r} needs the displacements d")
+        d = jnp.zeros((1,) + sizes.shape, sizes.dtype)
+    aux = Aux(d=d, sizes=sizes)
+    if nonempty:
+        x0 = make_nonempty(J, mask, x0)
+    x, it, status = solver.fn(J, mask, x0, key, max_iter, aux, nonempty)
+    if nonempty:
+        x = make_nonempty(J, mask, x)
+        status = jnp.where(n_players(mask) < 2, INFEASIBLE, status)
     return finish(J, mask, sizes, x, it, status)
 
 
-@partial(jax.jit, static_argnames=("method", "max_iter"))
-def _solve(P, s, mask, x0, key, *, method, max_iter):
-    def one(P, s, mask, x0, key):
+@partial(jax.jit, static_argnames=("method", "max_iter", "nonempty"))
+def _solve(P, s, mask, x0, key, d, *, method, max_iter, nonempty):
+    def one(P, s, mask, x0, key, d):
         J = couplings(P, s, mask)
-        return solve_couplings(J, mask, x0, s, key, method=method, max_iter=max_iter)
+        return solve_couplings(J, mask, x0, s, key, method=method, max_iter=max_iter, nonempty=nonempty, d=d)
 
     fn = one
     for _ in range(P.ndim - 2):
         fn = jax.vmap(fn)
-    return fn(P, s, mask, x0, key)
+    return fn(P, s, mask, x0, key, d)
 
 
-def solve(P, s, *, method: str = "icm", mask=None, init=None, max_iter: int | None = None, seed: int = 0) -> SolveResult:
+def solve(
+    P,
+    s,
+    *,
+    method: str = "icm",
+    mask=None,
+    init=None,
+    max_iter: int | None = None,
+    seed: int = 0,
+    nonempty: bool = False,
+    d=None,
+) -> SolveResult:
     """Minimise the aggregation energy for propensities ``P`` and sizes ``s``.
 
     Args:
       P: (..., n, n) propensities p_ij (leading axes are a batch of windows).
       s: (..., n) sizes, > 0 for players.
-      method: one of :data:`SOLVERS`.
+      method: one of :data:`SOLVERS` (or :data:`BASELINES`).
       mask: (..., n) bool players; default all.
       init: (..., n) initial labels in {0, 1}; default all 0.
       max_iter: the method's iteration bound; default the method's own.
       seed: for randomised methods.
+      nonempty: require both groups to have a player (the paper's Eq. 14); default False.
+      d: (..., t, n) normalised displacements; required by ``seeded`` and ``kmeans``.
 
     Returns:
       :class:`SolveResult` with labels (..., n) int8 (0 the group of larger mean size), energy,
       iterations and status.
     """
     if method not in REGISTRY:
-        raise ConfigError(f"unknown solver {method!r}; expected one of {SOLVERS}")
+        raise ConfigError(f"unknown solver {method!r}; expected one of {SOLVERS + BASELINES}")
     P = jnp.asarray(P, jnp.float32)
     s = jnp.asarray(s, jnp.float32)
     if P.ndim < 2 or P.shape[-1] != P.shape[-2] or s.shape != P.shape[:-1]:
@@ -69,6 +118,14 @@ def solve(P, s, *, method: str = "icm", mask=None, init=None, max_iter: int | No
     if mask.shape != s.shape or x0.shape != s.shape:
         raise ValueError(f"mask {mask.shape} and init {x0.shape} must have the shape of s {s.shape}")
     batch = s.shape[:-1]
+    if d is None:
+        if solver.needs_d:
+            raise ConfigError(f"solver {method!r} needs the displacements: pass d=(..., t, n)")
+        d = jnp.zeros(batch + (1, n), jnp.float32)
+    d = jnp.asarray(d, jnp.float32)
+    if d.ndim != s.ndim + 1 or d.shape[:-2] != batch or d.shape[-1] != n:
+        raise ValueError(f"expected d (..., t, n) with s {s.shape}; got d {d.shape}")
     root = jax.random.PRNGKey(seed)
     keys = jax.random.split(root, max(int(np.prod(batch)), 1)).reshape(batch + root.shape)
-    return _solve(P, s, mask, x0, keys, method=method, max_iter=max_iter or solver.default_max_iter)
+    return _solve(P, s, mask, x0, keys, d, method=method, max_iter=max_iter or solver.default_max_iter,
+                  nonempty=bool(nonempty))

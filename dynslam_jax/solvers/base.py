@@ -2,13 +2,19 @@
 
 A solver is a pure function of one problem,
 
-    fn(J, mask, x0, key, max_iter) -> (x, iterations, status)
+    fn(J, mask, x0, key, max_iter, aux, nonempty) -> (x, iterations, status)
 
 with J (n, n) symmetric couplings (zero for non-players), mask (n,) bool players, x0 (n,) int8
-initial labels in {0, 1}, key a PRNG key (for randomised methods), max_iter a static bound.
-It is vmapped across windows by the caller. :func:`finish` turns its labels into a
-:class:`SolveResult`: non-players get 0, the group with the larger mean size becomes the static
-group 0 (the report's rule), and the energy is recomputed from scratch.
+initial labels in {0, 1}, key a PRNG key (for randomised methods), max_iter a static bound,
+``aux`` an :class:`Aux` of per-player data that some methods need besides J (the seeded
+expansion needs the displacements, k-means its features), and ``nonempty`` a static bool: when
+True the result must put at least one player in each group ("both classes non-empty", the
+paper's Eq. 14). It is vmapped across windows by the caller. :func:`finish` turns its labels
+into a :class:`SolveResult`: non-players get 0, the group with the larger mean size becomes the
+static group 0 (the report's rule), and the energy is recomputed from scratch.
+
+Registered methods are of two kinds: ``"solver"`` (a minimiser: listed in ``SOLVERS``) and
+``"baseline"`` (a labeller that does not minimise E: listed apart in ``BASELINES``).
 """
 
 from __future__ import annotations
@@ -17,19 +23,30 @@ from typing import Callable, NamedTuple
 
 import jax.numpy as jnp
 
-from ..core.energy import energy
+from ..core.energy import energy, flip_gains
 
-__all__ = ["SolveResult", "Solver", "CONVERGED", "MAX_ITER", "finish", "REGISTRY", "register"]
+__all__ = [
+    "SolveResult", "Solver", "Aux", "CONVERGED", "MAX_ITER", "INFEASIBLE", "finish", "REGISTRY",
+    "register", "flip_allowed", "make_nonempty", "n_players",
+]
 
 CONVERGED = 0  #: status: no move of the method lowers the energy any more
 MAX_ITER = 1  #: status: stopped by the iteration bound
+INFEASIBLE = 2  #: status: both groups were asked to be non-empty but there are < 2 players
 
 
 class SolveResult(NamedTuple):
     labels: jnp.ndarray  # (..., n) int8, 0 static group, 1 dynamic group, 0 for non-players
     energy: jnp.ndarray  # (...,) float32, E(labels)
     iterations: jnp.ndarray  # (...,) int32, the method's iterations (sweeps, steps, ...)
-    status: jnp.ndarray  # (...,) int32, CONVERGED or MAX_ITER
+    status: jnp.ndarray  # (...,) int32, CONVERGED, MAX_ITER or INFEASIBLE
+
+
+class Aux(NamedTuple):
+    """Per-player data besides the couplings, for the methods that use it."""
+
+    d: jnp.ndarray  # (t, n) normalised displacements d_i^a (0 for non-players); t >= 1
+    sizes: jnp.ndarray  # (n,) sizes s_i (> 0 for players)
 
 
 class Solver(NamedTuple):
@@ -38,13 +55,52 @@ class Solver(NamedTuple):
     max_n: int | None  # largest problem size it accepts (None: any)
     default_max_iter: int
     doc: str
+    kind: str  # "solver" (a minimiser) or "baseline"
+    needs_d: bool  # uses Aux.d (solve() then requires the displacements)
 
 
 REGISTRY: dict[str, Solver] = {}
 
 
-def register(name: str, fn: Callable, *, doc: str, max_n: int | None = None, default_max_iter: int = 10) -> None:
-    REGISTRY[name] = Solver(name, fn, max_n, default_max_iter, doc)
+def register(
+    name: str,
+    fn: Callable,
+    *,
+    doc: str,
+    max_n: int | None = None,
+    default_max_iter: int = 10,
+    kind: str = "solver",
+    needs_d: bool = False,
+) -> None:
+    if kind not in ("solver", "baseline"):
+        raise ValueError(f"kind must be 'solver' or 'baseline', got {kind!r}")
+    REGISTRY[name] = Solver(name, fn, max_n, default_max_iter, doc, kind, needs_d)
+
+
+def n_players(mask) -> jnp.ndarray:
+    return jnp.sum(mask, dtype=jnp.int32)
+
+
+def flip_allowed(mask, sigma, nonempty: bool):
+    """(n,) bool: players whose single flip keeps both groups non-empty (all players if not
+    ``nonempty``). ``sigma`` (n,) spins in {-1, +1}."""
+    if not nonempty:
+        return mask
+    up = jnp.sum(mask & (sigma > 0))
+    down = jnp.sum(mask & (sigma < 0))
+    return mask & jnp.where(sigma > 0, up > 1, down > 1)
+
+
+def make_nonempty(J, mask, x):
+    """x unchanged if both groups have a player (or there are < 2 players); otherwise the
+    labelling one flip away with the lowest energy (the player whose flip costs least)."""
+    x = jnp.where(mask, x, 0).astype(jnp.int8)
+    ones = jnp.sum(mask & (x == 1))
+    n = n_players(mask)
+    trivial = (n >= 2) & ((ones == 0) | (ones == n))
+    gains = jnp.where(mask, flip_gains(J, x), jnp.inf)
+    i = jnp.argmin(gains)
+    return jnp.where(trivial, x.at[i].set(1 - x[i]), x).astype(jnp.int8)
 
 
 def finish(J, mask, sizes, x, iterations, status) -> SolveResult:

@@ -1,14 +1,17 @@
 """Sequential single-flip descent (iterated conditional modes): the report's optimiser.
 
-Sweeps over the players in index order; a player flips when that lowers E by more than a
-relative tolerance (1e-6 of its coupling mass, so float rounding cannot make it cycle). After
-each flip the local fields are updated in O(n). It stops after a sweep without flips
-(CONVERGED) or after ``max_iter`` sweeps (MAX_ITER). E never rises.
+Sweeps over the players in index order (``icm``) or in a fresh random order every sweep
+(``icm_random``); a player flips when that lowers E by more than a relative tolerance (1e-6 of
+its coupling mass, so float rounding cannot make it cycle). After each flip the local fields
+are updated in O(n). It stops after a sweep without flips (CONVERGED) or after ``max_iter``
+sweeps (MAX_ITER). E never rises. With ``nonempty`` a flip that would empty a group is not
+taken (the start must then already have both groups; :func:`solve` sees to that).
 
 Implementation: rather than visiting all n players one by one, each step jumps to the next
 player (in sweep order, after the last one visited) whose flip gains, which gives exactly the
 same flips in the same order -- visiting a player that does not flip changes nothing -- in
-(flips + sweeps) steps of O(n) instead of n steps per sweep.
+(flips + sweeps) steps of O(n) instead of n steps per sweep. The random order is a uniform
+random key per player and sweep (ties have probability ~0), so the jump needs no sort.
 """
 
 from __future__ import annotations
@@ -16,45 +19,136 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from .base import CONVERGED, MAX_ITER, register
+from .base import CONVERGED, MAX_ITER, flip_allowed, make_nonempty, register
 
-__all__ = ["icm_sequential", "FLIP_RTOL"]
+__all__ = ["icm_sequential", "icm_random", "polish", "kl_pass", "FLIP_RTOL", "KL_DEPTH"]
 
 FLIP_RTOL = 1e-6  # a flip must gain more than this fraction of the player's coupling mass
 
 
-def icm_sequential(J, mask, x0, key, max_iter):
-    del key  # deterministic
+def _sweeps(J, mask, sigma, h, tol, key, max_iter, nonempty: bool, randomised: bool, sweep0):
+    """Single-flip sweeps from spins sigma (fields h = J sigma) until a sweep flips nothing or
+    ``max_iter`` sweeps in all (counting from ``sweep0``). Returns sigma, h, sweeps, done."""
     n = J.shape[0]
     idx = jnp.arange(n)
-    tol = FLIP_RTOL * jnp.sum(jnp.abs(J), axis=1)
-    sigma = jnp.where(mask, 2.0 * x0.astype(J.dtype) - 1.0, -1.0)
-    h = J @ sigma
 
-    # carry: sigma, h, pos (next index to visit), sweep (completed sweeps), flipped (this sweep),
-    # done (a sweep ended without flips).
+    def order(sweep):  # (n,) visiting order of a sweep: smaller first
+        if randomised:
+            return jax.random.uniform(jax.random.fold_in(key, sweep), (n,))
+        return idx.astype(J.dtype)
+
+    # carry: sigma, h, pos (visit players with order > pos), sweep (completed sweeps),
+    # flipped (this sweep), done (a sweep ended without flips).
     def step(carry):
         sigma, h, pos, sweep, flipped, done = carry
-        wants = mask & (sigma * h < -tol) & (idx >= pos)
+        rank = order(sweep)
+        allowed = flip_allowed(mask, sigma, nonempty)
+        wants = allowed & (sigma * h < -tol) & (rank > pos)
         found = jnp.any(wants)
-        i = jnp.argmax(wants)
+        i = jnp.argmin(jnp.where(wants, rank, jnp.inf))
         new = jnp.where(found, -sigma[i], sigma[i])
         h = h + jnp.where(found, 2.0 * new, 0.0) * J[i]  # J symmetric: a row is contiguous
         sigma = sigma.at[i].set(new)
         # No flip left in this sweep: the sweep ends; it converged if it flipped nothing.
         done = ~found & ~flipped
         sweep = jnp.where(found, sweep, sweep + 1)
-        pos = jnp.where(found, i + 1, 0)
+        pos = jnp.where(found, rank[i], -1.0)
         return sigma, h, pos, sweep, found, done
 
     def more(carry):
         _, _, _, sweep, _, done = carry
         return ~done & (sweep < max_iter)
 
-    init = (sigma, h, jnp.int32(0), jnp.int32(0), jnp.bool_(False), jnp.bool_(False))
-    sigma, h, pos, sweep, flipped, done = jax.lax.while_loop(more, step, init)
+    init = (sigma, h, jnp.asarray(-1.0, J.dtype), sweep0, jnp.bool_(False), jnp.bool_(False))
+    sigma, h, _, sweep, _, done = jax.lax.while_loop(more, step, init)
+    return sigma, h, sweep, done
+
+
+def kl_pass(J, mask, sigma, h, tol, depth: int, nonempty: bool):
+    """One variable-depth pass (Kernighan-Lin / Fiduccia-Mattheyses): flip, one at a time and
+    each at most once, the player whose flip costs least -- even if it raises E -- for
+    ``depth`` flips; keep the prefix of flips with the lowest E if that is lower than the
+    start by more than the tolerance. It escapes the local minima of single flips that differ
+    from a lower one by a group of players (each flip alone raises E). O(depth * n).
+
+    Returns sigma, h and whether E fell.
+    """
+    def step(carry, _):
+        s, hh, locked, total = carry
+        allowed = flip_allowed(mask, s, nonempty) & ~locked
+        g = jnp.where(allowed, s * hh, jnp.inf)
+        i = jnp.argmin(g)
+        ok = jnp.isfinite(g[i])
+        new = jnp.where(ok, -s[i], s[i])
+        hh = hh + jnp.where(ok, 2.0 * new, 0.0) * J[i]
+        s = s.at[i].set(new)
+        locked = locked.at[i].set(True)
+        total = total + jnp.where(ok, g[i], jnp.inf)
+        return (s, hh, locked, total), (i, total)
+
+    init = (sigma, h, jnp.zeros(sigma.shape, bool), jnp.asarray(0.0, J.dtype))
+    _, (order, totals) = jax.lax.scan(step, init, None, length=depth)
+    k = jnp.argmin(totals)
+    margin = jnp.sum(jnp.where(mask, tol, 0.0)) * 1e-3 + jnp.max(tol)
+    better = totals[k] < -margin
+    keep = better & (jnp.arange(depth) <= k)
+    toggle = jnp.zeros(sigma.shape, bool).at[order].max(keep)
+    sigma = jnp.where(toggle, -sigma, sigma)
+    h = jnp.where(better, J @ sigma, h)  # refresh the fields exactly after a multi-flip move
+    return sigma, h, better
+
+
+def _descend(J, mask, x0, key, max_iter, nonempty: bool, randomised: bool, depth: int = 0):
+    tol = FLIP_RTOL * jnp.sum(jnp.abs(J), axis=1)
+    sigma = jnp.where(mask, 2.0 * x0.astype(J.dtype) - 1.0, -1.0)
+    h = J @ sigma
+    sigma, h, sweep, done = _sweeps(J, mask, sigma, h, tol, key, max_iter, nonempty, randomised, jnp.int32(0))
+    if depth:
+        depth = min(depth, J.shape[0])
+
+        # Where single flips are stuck, a variable-depth pass; then sweep again.
+        def cond(carry):
+            _, _, sweep, done, moved = carry
+            return done & moved & (sweep < max_iter)
+
+        def body(carry):
+            sigma, h, sweep, done, _ = carry
+            sigma, h, moved = kl_pass(J, mask, sigma, h, tol, depth, nonempty)
+            sigma, h, sweep, done = jax.lax.cond(
+                moved,
+                lambda: _sweeps(J, mask, sigma, h, tol, key, max_iter, nonempty, randomised, sweep),
+                lambda: (sigma, h, sweep, done),
+            )
+            return sigma, h, sweep, done, moved
+
+        sigma, h, sweep, done, _ = jax.lax.while_loop(cond, body, (sigma, h, sweep, done, jnp.bool_(True)))
     x = (sigma > 0).astype(jnp.int8)
     return x, sweep, jnp.where(done, CONVERGED, MAX_ITER)
+
+
+KL_DEPTH = 32  #: flips per variable-depth pass of the polish
+
+
+def icm_sequential(J, mask, x0, key, max_iter, aux=None, nonempty: bool = False):
+    """Sequential ICM in index order (deterministic; ``key`` and ``aux`` unused)."""
+    del aux
+    return _descend(J, mask, x0, key, max_iter, nonempty, randomised=False)
+
+
+def icm_random(J, mask, x0, key, max_iter, aux=None, nonempty: bool = False):
+    """ICM visiting the players in a fresh random order every sweep, then variable-depth
+    passes wherever single flips are stuck."""
+    del aux
+    return _descend(J, mask, x0, key, max_iter, nonempty, randomised=True, depth=KL_DEPTH)
+
+
+def polish(J, mask, x, max_sweeps: int, nonempty: bool):
+    """The flip polish: index-order ICM and variable-depth passes from labels x (made
+    non-trivial first when ``nonempty``); the final step of the methods that construct or
+    round a labelling. E never rises. Returns (x, sweeps, status)."""
+    if nonempty:
+        x = make_nonempty(J, mask, x)
+    return _descend(J, mask, x, None, max_sweeps, nonempty, randomised=False, depth=KL_DEPTH)
 
 
 register(
@@ -62,4 +156,10 @@ register(
     icm_sequential,
     doc="sequential single flips in index order from the initial labels (the report's optimiser)",
     default_max_iter=10,
+)
+register(
+    "icm_random",
+    icm_random,
+    doc="single flips in a fresh random order every sweep, then variable-depth passes",
+    default_max_iter=50,
 )
