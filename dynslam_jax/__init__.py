@@ -7,6 +7,7 @@ Public API (stable):
 * :func:`classify_log` -- the same with per-window solver figures (:class:`Classification`).
 * :func:`solve` -- minimise the aggregation energy of any propensity matrix and sizes.
 * :data:`SOLVERS` -- the names ``solve(method=...)`` and ``dynslam classify --solver`` accept.
+* :data:`BASELINES` -- labellers that are not minimisers (k-means, threshold, ...), for ``solve``.
 * :class:`Params` -- every parameter, with documented defaults and units.
 """
 
@@ -15,9 +16,10 @@ from .errors import ConfigError, DynslamError, InputError, LogFormatError
 from .io import read_labels, read_log, write_labels, write_text_log
 from .log import LaserLog
 from .pipeline import Classification, classify, classify_log
-from .solvers import SOLVERS, SolveResult, solve
+from .solvers import BASELINES, SOLVERS, SolveResult, solve
 
 __all__ = [
+    "BASELINES",
     "Classification",
     "ConfigError",
     "DEFAULT_PARAMS",

@@ -88,7 +88,7 @@ class Params:
         static=False,
     )
     solver: str = _field(
-        "icm", "energy minimiser, one of dynslam_jax.SOLVERS", static=True
+        "seeded", "energy minimiser, one of dynslam_jax.SOLVERS (README, Solvers: why seeded)", static=True
     )
     max_sweeps: int = _field(
         10, "bound on the sweeps of single-flip descent (icm, icm_random; the other solvers use "

@@ -92,7 +92,7 @@ def synthetic_window(n_points: int, rng: np.random.Generator, t: int = 5, dt_s: 
     Static points on a floor and two walls; ``n_movers`` blobs (radius 0.25 m) moving at
     0.5-1.5 m/s hold ~8 % of the points. Each companion re-observes every point with noise.
     """
-    per = mover_points or max(n_points // (12 * n_movers), 4)
+    per = mover_points or (max(n_points // (12 * n_movers), 4) if n_movers else 0)
     n_dyn = per * n_movers
     n_stat = n_points - n_dyn
     k = n_stat // 3
@@ -126,9 +126,9 @@ def _point_problems(q, p, num):
     return jax.vmap(one)(q, p)
 
 
-def synthetic_problems(n_points: int, n_windows: int, seed: int, params: Params):
+def synthetic_problems(n_points: int, n_windows: int, seed: int, params: Params, n_movers: int = 4):
     rng = np.random.default_rng(seed)
-    wins = [synthetic_window(n_points, rng) for _ in range(n_windows)]
+    wins = [synthetic_window(n_points, rng, n_movers=n_movers) for _ in range(n_windows)]
     q = np.stack([w[0] for w in wins])
     p = np.stack([w[1] for w in wins])
     truth = np.stack([w[2] for w in wins])
@@ -197,7 +197,7 @@ def summarise(results: dict, probs, truth=None, exact_name=None):
         gap = (e.astype(np.float64) - best) / denom
         ones = (labels == 1) & mask
         trivial = two & ((ones.sum(1) == 0) | (ones.sum(1) == mask.sum(1)))
-        row = dict(at_best=float(np.mean(gap < AT_BEST)), mean_gap=float(np.mean(np.maximum(gap, 0))),
+        row = dict(at_best=float(np.mean(gap < AT_BEST)), above=int(np.sum(gap >= AT_BEST)), mean_gap=float(np.mean(np.maximum(gap, 0))),
                    max_gap=float(np.max(gap)), trivial=float(trivial.sum() / max(two.sum(), 1)),
                    ms=1e3 * sec / len(e))
         if truth is not None:
@@ -257,12 +257,18 @@ def main() -> None:
         syn_rows[n] = summarise(res, probs, truth)
         print(f"synthetic n={n}: {time.perf_counter() - t_start:.0f} s", flush=True)
 
+    # nothing moves: what the non-empty constraint does where the right answer is one group
+    still, still_truth = synthetic_problems(512, 2 * n_syn, seed=1, params=params, n_movers=0)
+    still_rows = {ne: summarise({m: run_method(m, still, ne, chunk=2 * n_syn) for m in methods}, still, still_truth)
+                  for ne in (False, True)}
+    print(f"static synthetic: {time.perf_counter() - t_start:.0f} s", flush=True)
+
     # ------------------------------------------------------------------------- tables
-    lines += [f"## Real windows ({n_real} per delta0): share at the best energy / trivial share", ""]
+    lines += [f"## Real windows ({n_real} per delta0): windows above the best energy / trivial share", ""]
     head = "| method | " + " | ".join(f"{int(d * 100)} cm{' NE' if ne else ''}" for d in DELTAS_M for ne in (False, True)) + " |"
     lines += [head, "|" + "---|" * (1 + 2 * len(DELTAS_M))]
     for m in methods:
-        cells = [f"{real_rows[(d, ne)][m]['at_best']:.1%} / {real_rows[(d, ne)][m]['trivial']:.0%}"
+        cells = [f"{real_rows[(d, ne)][m]['above']} / {real_rows[(d, ne)][m]['trivial']:.1%}"
                  for d in DELTAS_M for ne in (False, True)]
         lines.append(f"| {m} | " + " | ".join(cells) + " |")
     lines += ["", "NE: with the non-empty constraint. Best: over all methods in the same setting.", ""]
@@ -289,6 +295,11 @@ def main() -> None:
         cells = [f"{syn_rows[n][m]['agree']:.1%} / {syn_rows[n][m]['at_best']:.0%} / {syn_rows[n][m]['ms']:.0f}"
                  for n in SIZES]
         lines.append(f"| {m} | " + " | ".join(cells) + " |")
+    lines += ["", f"## Synthetic windows where nothing moves ({2 * n_syn} x 512 points): agreement / trivial share", "",
+              "| method | no constraint | non-empty |", "|---|---|---|"]
+    for m in methods:
+        a, b = still_rows[False][m], still_rows[True][m]
+        lines.append(f"| {m} | {a['agree']:.2%} / {a['trivial']:.0%} | {b['agree']:.2%} / {b['trivial']:.0%} |")
     lines += ["", f"total {time.perf_counter() - t_start:.0f} s"]
     text = "\n".join(lines)
     print(text)
@@ -304,12 +315,14 @@ def main() -> None:
     fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(9, 3.4), dpi=90)
     for m in methods:
         ax0.plot(SIZES, [syn_rows[n][m]["ms"] for n in SIZES], marker="o", label=m)
-        ax1.plot([100 * d for d in DELTAS_M], [100 * real_rows[(d, False)][m]["at_best"] for d in DELTAS_M],
+    for m in [m for m in methods if m in SOLVERS]:
+        ax1.plot([100 * d for d in DELTAS_M], [100 * (1 - real_rows[(d, False)][m]["at_best"]) for d in DELTAS_M],
                  marker="o", label=m)
-    ax0.set(xscale="log", yscale="log", xlabel="players per window", ylabel="ms per window (batched)",
+    ax0.set(xscale="log", yscale="log", xlabel="points per window", ylabel="ms per window (batched, CPU)",
             title="synthetic 3D windows")
-    ax1.set(xlabel="delta0 (cm)", ylabel="% of windows at best energy", title="real windows (no constraint)")
-    ax1.legend(fontsize=7, loc="lower left")
+    ax0.legend(fontsize=7, loc="upper left")
+    ax1.set(xlabel="delta0 (cm)", ylabel="% of windows above the best energy",
+            title=f"real windows, minimisers ({n_real} per delta0)")
     fig.tight_layout()
     (args.out / "figures").mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out / "figures" / "solvers.png")

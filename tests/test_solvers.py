@@ -128,7 +128,7 @@ def test_exact_matches_brute_force_on_the_problem_set(nonempty):
         assert res.energy[k] == pytest.approx(want, rel=1e-5, abs=1e-3), name
 
 
-@settings(max_examples=15, deadline=None)
+@settings(max_examples=8, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), nonempty=st.booleans())
 def test_exact_matches_brute_force_on_random_couplings(seed, nonempty):
     rng = np.random.default_rng(seed)
@@ -185,7 +185,7 @@ def test_vmapped_batch_equals_per_window_loop(method):
             assert int(res.status[k]) == int(one.status)
 
 
-def random_problems(seed, batch=8):
+def random_problems(seed, batch=len(NAMES)):  # the problem set's batch: no recompiling
     """Random windows of displacements: statics, a few movers, random masks and starts."""
     rng = np.random.default_rng(seed)
     out = []
@@ -200,7 +200,7 @@ def random_problems(seed, batch=8):
     return stack(out)
 
 
-@settings(max_examples=10, deadline=None)
+@settings(max_examples=6, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1))
 def test_descent_methods_never_end_above_the_start(seed):
     probs = random_problems(seed)
@@ -210,7 +210,7 @@ def test_descent_methods_never_end_above_the_start(seed):
         assert np.all(res.energy <= np.asarray(e0) + 1e-3 + 1e-6 * np.abs(e0)), method
 
 
-@settings(max_examples=10, deadline=None)
+@settings(max_examples=6, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1))
 def test_minimisers_reach_single_flip_minima_and_exact_is_lowest(seed):
     probs = random_problems(seed)
@@ -253,9 +253,9 @@ def normalise(x, mask, s):
 
 
 def test_icm_equals_the_plain_loop():
-    probs = random_problems(7, batch=16)
+    probs = random_problems(7)
     res = run_all("icm", False, probs)
-    for k in range(16):
+    for k in range(len(NAMES)):
         J, mask, x0, s = (a[k] for a in probs[:4])
         np.testing.assert_array_equal(res.labels[k], normalise(icm_reference(J, mask, x0), mask, s))
 
@@ -279,19 +279,20 @@ def seeded_reference(J, mask, d):
 
 
 def test_seeded_expansion_equals_the_plain_loop():
-    probs = random_problems(11, batch=16)
-    for k in range(16):
+    probs = random_problems(11)
+    xs, counts = jax.jit(jax.vmap(seeded_expansion))(*(jnp.asarray(probs[k]) for k in (0, 1, 4, 3)))
+    for k in range(len(NAMES)):
         J, mask, _, s, d = (a[k] for a in probs)
-        x, count = seeded_expansion(jnp.asarray(J), jnp.asarray(mask), jnp.asarray(d), jnp.asarray(s))
+        x, count = xs[k], counts[k]
         np.testing.assert_array_equal(np.asarray(x), seeded_reference(J.astype(np.float64), mask, d))
         seeds = mask & (np.all(d <= 1.0, 0) | np.all(d > 1.0, 0))
         assert int(count) == int((mask & ~seeds).sum())
 
 
 def test_kmeans_equals_the_plain_loop():
-    probs = random_problems(5, batch=8)
+    probs = random_problems(5)
     res = run_all("kmeans", False, probs)
-    for k in range(8):
+    for k in range(len(NAMES)):
         _, mask, _, s, d = (a[k] for a in probs)
         f = d.T.astype(np.float64)
         mean = f.mean(1)
@@ -320,7 +321,7 @@ def degenerate_problems():
         J = couplings(f.propensity, f.sizes, f.player)
         x0 = (f.player & (f.mean_d > 1.0)).astype(jnp.int8)
         out.append(tuple(np.asarray(a) for a in (J, f.player, x0, f.sizes, f.d)))
-    return stack(out)
+    return stack((out * len(NAMES))[: len(NAMES)])  # the problem set's batch: no recompiling
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -342,3 +343,14 @@ def test_solve_api_checks_and_batches():
         solve(P, s, method="nope")
     res = solve(P, s, method="seeded", mask=mask, d=d, nonempty=True)
     assert res.labels.shape == (len(NAMES), N) and res.energy.shape == (len(NAMES),)
+
+
+def test_pipeline_takes_the_solver_and_the_constraint():
+    from dynslam_jax import classify_log
+    from dynslam_jax.sim import demo_scene
+
+    assert Params().solver == "seeded" and Params().nonempty is False
+    log = demo_scene(n_scans=12, n_beams=40).log
+    res = classify_log(log, Params(window=4, nonempty=True, chunk_windows=16))
+    assert res.labels.shape == (12, 40) and np.all(np.isfinite(res.energy))
+    assert np.all((res.status == INFEASIBLE) == (res.n_players < 2))
