@@ -9,6 +9,7 @@ Public API (stable):
 * :func:`write_log` -- a :class:`LaserLog` to a file (``.log`` text or ``.mcap`` ROS 2).
 * :func:`solve` -- minimise the aggregation energy of any propensity matrix and sizes.
 * :data:`SOLVERS` -- the names ``solve(method=...)`` and ``dynslam classify --solver`` accept.
+* :data:`BASELINES` -- labellers that are not minimisers (k-means, threshold, ...), for ``solve``.
 * :class:`Params` -- every parameter, with documented defaults and units.
 """
 
@@ -17,9 +18,10 @@ from .errors import ConfigError, DynslamError, InputError, LogFormatError
 from .io import read_labels, read_log, write_labels, write_log, write_text_log
 from .log import CloudLog, LaserLog
 from .pipeline import Classification, classify, classify_cloud_log, classify_log
-from .solvers import SOLVERS, SolveResult, solve
+from .solvers import BASELINES, SOLVERS, SolveResult, solve
 
 __all__ = [
+    "BASELINES",
     "Classification",
     "CloudLog",
     "ConfigError",

@@ -171,7 +171,7 @@ class Params:
         static=False,
     )
     solver: str = _field(
-        "icm", "energy minimiser, one of dynslam_jax.SOLVERS", static=True
+        "seeded", "energy minimiser, one of dynslam_jax.SOLVERS (README, Solvers: why seeded)", static=True
     )
     static_group: str = _field(
         "displacement",
@@ -184,7 +184,14 @@ class Params:
         1.0, "projective: companions that must observe a beam for it to be a player", static=False
     )
     max_sweeps: int = _field(
-        10, "bound on the sweeps of single-flip descent", static=True
+        10, "bound on the sweeps of single-flip descent (icm, icm_random; the other solvers use "
+        "their own bounds)", static=True
+    )
+    nonempty: bool = _field(
+        False,
+        "require both groups to have a player in every window (the paper's Eq. 14); off: a "
+        "window where nothing moves may end all static (see README, Solvers)",
+        static=True,
     )
     # --- execution -------------------------------------------------------------------------
     chunk_windows: int = _field(
@@ -314,9 +321,10 @@ class Params:
     def paper(cls, **changes: Any) -> "Params":
         """The paper-faithful configuration (the report's choices where the paper is silent):
         forward windows, nearest-endpoint association, unmatched beams dynamic, the static
-        group of larger mean size, delta = 5 cm + 1 cm per metre travelled."""
+        group of larger mean size, delta = 5 cm + 1 cm per metre travelled, and the report's
+        sequential single-flip optimiser."""
         base = dict(association="nearest", window_placement="forward", static_group="size",
-                    unmatched="dynamic", delta0_m=0.05, delta_per_range=0.0)
+                    unmatched="dynamic", delta0_m=0.05, delta_per_range=0.0, solver="icm")
         return cls(**{**base, **changes})
 
     def numeric(self) -> "NumericParams":
@@ -347,6 +355,11 @@ class Params:
         typed = {}
         for key, value in data.items():
             kind = type(names[key].default)
+            if kind is bool:
+                if not isinstance(value, bool):
+                    raise ConfigError(f"{source}: parameter {key}={value!r}: expected true or false")
+                typed[key] = value
+                continue
             try:
                 typed[key] = kind(value) if kind is not str else str(value)
             except (TypeError, ValueError):

@@ -64,7 +64,7 @@ def window_features_for(batch_row, angles, num: NumericParams, *, association, s
 
 
 def label_window(feats: WindowFeatures, valid_ref, num: NumericParams, key, *, solver, max_iter, init,
-                 unmatched, static_group):
+                 unmatched, static_group, nonempty=False):
     """Couplings, initial labels and the solver for one window's features (2D or 3D).
 
     Returns labels (n,) int8 of the reference points, energy, iterations, status, players.
@@ -73,21 +73,30 @@ def label_window(feats: WindowFeatures, valid_ref, num: NumericParams, key, *, s
     x0 = initial_labels(feats, init, num.init_threshold)
     # the group with the larger mean of this score is the static one
     staticness = feats.sizes if static_group == "size" else -feats.mean_d
-    res = solve_couplings(J, feats.player, x0, staticness, key, method=solver, max_iter=max_iter)
+    res = solve_couplings(J, feats.player, x0, feats.sizes, key, method=solver, max_iter=max_iter,
+                          nonempty=nonempty, d=feats.d, staticness=staticness)
     other = jnp.int8(1 if unmatched == "dynamic" else 0)
     labels = jnp.where(valid_ref, jnp.where(feats.player, res.labels, other), jnp.int8(-1))
     return labels.astype(jnp.int8), res.energy, res.iterations, res.status, jnp.sum(feats.player, dtype=jnp.int32)
 
 
-_SOLVE = ("solver", "max_iter", "init", "unmatched", "static_group")
+_SOLVE = ("solver", "max_iter", "init", "unmatched", "static_group", "nonempty")
 _ASSOC = ("association", "search_beams", "align_iterations")
 
 
 def static_options(params: Params) -> dict:
     """The static (compiled-in) options of :func:`classify_windows` from ``params``."""
-    return dict(solver=params.solver, max_iter=params.max_sweeps, init=params.init, unmatched=params.unmatched,
-                static_group=params.static_group, association=params.association,
+    return dict(solver=params.solver, max_iter=_max_iter(params), init=params.init, unmatched=params.unmatched,
+                static_group=params.static_group, nonempty=params.nonempty, association=params.association,
                 search_beams=params.search_beams, align_iterations=params.align_iterations)
+
+
+def _max_iter(params: Params) -> int:
+    """The solver's iteration bound: ``max_sweeps`` for the sweep-based descents, the
+    method's own default for the others."""
+    if params.solver in ("icm", "icm_random"):
+        return params.max_sweeps
+    return REGISTRY[params.solver].default_max_iter
 
 
 def _classify_chunk(batch: WindowBatch, angles, num: NumericParams, keys, static: dict):

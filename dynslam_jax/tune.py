@@ -247,7 +247,8 @@ def tune(
     @jax.jit
     def step(theta, state, b):
         loss, grad = jax.value_and_grad(batch_loss)(theta, b, params, soft)
-        updates, state = opt.update(grad, state, theta)
+        with jax.numpy_dtype_promotion("standard"):  # optax mixes Python floats and int32 counts
+            updates, state = opt.update(grad, state, theta)
         return optax.apply_updates(theta, updates), state, loss
 
     rng = np.random.default_rng(seed)

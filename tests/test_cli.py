@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from dynslam_jax import read_labels, write_text_log
+from dynslam_jax import Params, read_labels, write_text_log
 from dynslam_jax.cli import app
 
 from .conftest import REAL_LOGS
@@ -24,7 +24,7 @@ def test_classify_both_real_logs_end_to_end(data_dir, tmp_path):
         assert f.labels.shape == (n_scans, 180) and f.labels.dtype == np.int8
         assert np.isin(f.labels, (-1, 0, 1)).all()
         assert f.stamps.dtype == np.float64 and f.stamps.shape == (n_scans,)
-        assert f.params["window"] == 20 and f.params["solver"] == "icm"
+        assert f.params["window"] == 20 and f.params["solver"] == Params().solver
         assert (f.labels >= 0).mean() > 0.5  # every returned beam is labelled 0 or 1
 
 

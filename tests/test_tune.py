@@ -15,15 +15,6 @@ from dynslam_jax.tune import (
 )
 
 
-@pytest.fixture(autouse=True)
-def _standard_promotion():
-    # optax's Adam mixes Python floats with int32 step counts, which the suite's strict
-    # promotion (conftest.py) rejects; our own code here is still checked under strict rules
-    # everywhere outside these tests.
-    with jax.numpy_dtype_promotion("standard"):
-        yield
-
-
 def test_fixed_point_gradient_of_a_known_equation():
     # x = cos(a x): dx/da = -x sin(a x) / (1 + a sin(a x))
     def solve(a, implicit):
