@@ -104,11 +104,11 @@ def _classify_chunk(batch: WindowBatch, angles, num: NumericParams, keys, static
     static = dict(static)
     assoc = {k: static.pop(k) for k in _ASSOC}
 
-    def one(row, key):
-        feats = window_features_for(row, angles, num, **assoc)
-        return label_window(feats, row[1], num, key, **static)
-
-    return jax.vmap(one)(tuple(batch), keys)
+    feats = jax.vmap(lambda row: window_features_for(row, angles, num, **assoc))(tuple(batch))
+    # Keep the features a materialised input of the solver: fused into the solver's loop,
+    # XLA recomputes pieces of them at every step (several times slower on CPU).
+    feats = jax.lax.optimization_barrier(feats)
+    return jax.vmap(lambda f, valid, key: label_window(f, valid, num, key, **static))(feats, batch[1], keys)
 
 
 @partial(jax.jit, static_argnames=_SOLVE + _ASSOC)

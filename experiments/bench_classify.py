@@ -1,8 +1,9 @@
 """Time ``classify`` on robotdata1.log end to end (features + solve, after ``read_log``).
 
-Prints cold (with compilation) and warm times, scans per second and peak memory, beside a plain
-numpy version of the same pipeline (written here: what a user gets by hand), measured in the
-same run. Usage:
+Prints cold (with compilation) and warm times, scans per second and peak memory of the
+paper-faithful configuration (``Params.paper()``) beside a plain numpy version of the same
+pipeline (written here: what a user gets by hand), measured in the same run, and then the same
+figures for the defaults (scan-aware association, seeded solver). Usage:
 
     python experiments/bench_classify.py [--log ../shared/data/robotdata1.log] [--repeats 5]
 """
@@ -82,7 +83,7 @@ def main() -> None:
     from dynslam_jax import Params, classify_log, read_log
 
     log = read_log(args.log)
-    params = Params()
+    params = Params.paper()
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     t0 = time.perf_counter()
     cold = classify_log(log, params)
@@ -94,7 +95,7 @@ def main() -> None:
         warm.append(time.perf_counter() - t0)
     rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     t_warm = float(np.median(warm))
-    print(f"log: {args.log.name}, {log.n_scans} scans x {log.n_beams} beams, window {params.window}, "
+    print(f"log: {args.log.name}, {log.n_scans} scans x {log.n_beams} beams; paper-faithful: window {params.window}, "
           f"solver {params.solver}, JAX {jax.__version__} on {jax.devices()[0].platform} ({jax.device_count()} device)")
     print(f"jax cold (with compilation): {t_cold:.2f} s")
     print(f"jax warm (median of {args.repeats}): {t_warm:.3f} s = {log.n_scans / t_warm:,.0f} scans/s "
@@ -110,6 +111,20 @@ def main() -> None:
         agree = (ref == res.labels).mean()
         print(f"numpy (one window at a time): {t_np:.2f} s = {log.n_scans / t_np:,.0f} scans/s")
         print(f"speed-up jax warm vs numpy: {t_np / t_warm:.0f}x; labels agree on {agree:.5f} of beams")
+    defaults = Params()
+    t0 = time.perf_counter()
+    classify_log(log, defaults)
+    d_cold = time.perf_counter() - t0
+    d_warm = []
+    for _ in range(args.repeats):
+        t0 = time.perf_counter()
+        dres = classify_log(log, defaults)
+        d_warm.append(time.perf_counter() - t0)
+    dw = float(np.median(d_warm))
+    ddyn = (dres.labels == 1).sum() / (dres.labels >= 0).sum()
+    print(f"defaults (association {defaults.association}, solver {defaults.solver}): cold {d_cold:.2f} s, "
+          f"warm {dw:.3f} s = {log.n_scans / dw:,.0f} scans/s; dynamic share {ddyn:.4f}; "
+          f"peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
 
 
 if __name__ == "__main__":

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import subprocess
 import sys
@@ -28,6 +29,16 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+
+def _base(**changes):
+    """The configuration benchmarked: the defaults, or the paper-faithful one with
+    DYNSLAM_BENCH_CONFIG=paper (``--config paper``; subprocesses inherit it)."""
+    from dynslam_jax import Params
+
+    if os.environ.get("DYNSLAM_BENCH_CONFIG") == "paper":
+        return Params.paper(**changes)
+    return Params(**changes)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -76,7 +87,7 @@ def section_chunks(log, repeats: int) -> None:
     print(f"\n## 1. throughput vs chunk_windows ({log.source}: {log.n_scans} scans, t=20, warm median of {repeats})")
     print(f"{'chunk_windows':>14} {'seconds':>9} {'scans/s':>9}")
     for chunk in (8, 16, 32, 64, 128, 256, 512):
-        p = Params(chunk_windows=chunk)
+        p = _base(chunk_windows=chunk)
         t = _warm(lambda: classify_log(log, p), repeats)
         print(f"{chunk:>14} {t:>9.3f} {log.n_scans / t:>9,.0f}")
 
@@ -84,14 +95,14 @@ def section_chunks(log, repeats: int) -> None:
 def _rss_child(n_scans: int) -> dict:
     from dynslam_jax import Params, classify_log
 
-    classify_log(tiled_log(200), Params())  # compiles the program of 128-window chunks
+    classify_log(tiled_log(200), _base())  # compiles the program of 128-window chunks
     rss0 = _rss_mb()
     t0 = time.perf_counter()
     log = tiled_log(n_scans)
     t_gen = time.perf_counter() - t0
     rss_log = _rss_mb()
     t0 = time.perf_counter()
-    res = classify_log(log, Params())
+    res = classify_log(log, _base())
     t_cls = time.perf_counter() - t0
     return dict(n_scans=n_scans, rss_import_mb=rss0, rss_log_mb=rss_log, rss_peak_mb=_rss_mb(), gen_s=t_gen,
                 classify_s=t_cls, dynamic_share=float((res.labels == 1).sum() / max((res.labels >= 0).sum(), 1)))
@@ -141,7 +152,7 @@ def section_players(players: list[int], repeats: int) -> None:
     print(f"\n## 3a. time per window vs players per window (synthetic windows, t=20, {jax.devices()[0].platform}; "
           f"batch = chunk_for(n) windows within chunk_memory_mb=1024)")
     print(f"{'players':>8} {'batch':>6} {'1st call extra s':>17} {'ms/window':>10} {'players in window':>18}")
-    params = Params()
+    params = _base()
     static = static_options(params)
     for n in players:
         c = chunk_for(n, params)
@@ -161,7 +172,7 @@ def section_window_length(log, repeats: int) -> None:
     print(f"\n## 3b. time per window vs window length t ({log.source}: {log.n_scans} windows of 180 beams, warm)")
     print(f"{'t':>4} {'ms/window':>10} {'scans/s':>9}")
     for t_len in (5, 10, 20, 40):
-        p = Params(window=t_len)
+        p = _base(window=t_len)
         t = _warm(lambda: classify_log(log, p), repeats)
         print(f"{t_len:>4} {1e3 * t / log.n_scans:>10.3f} {log.n_scans / t:>9,.0f}")
 
@@ -171,7 +182,7 @@ def section_sweep(log) -> None:
     from dynslam_jax.pipeline import classify_log_sweep
     from dynslam_jax.sweep import grid_numeric, parse_grid
 
-    params = Params()
+    params = _base()
     grid = parse_grid(["delta0_m=0.02:0.2:8", "init_threshold=0.5:2.0:8"], params)
     num = grid_numeric(params, grid)
     print(f"\n## 4. sweep of {len(grid.points())} parameter sets ({' x '.join(grid.names)}) over {log.source}")
@@ -204,11 +215,16 @@ def main() -> None:
     ap.add_argument("--lengths", type=int, nargs="+", default=[1000, 5000, 20000])
     ap.add_argument("--players", type=int, nargs="+", default=[180, 512, 1024, 2048, 4096])
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--config", choices=("defaults", "paper"), default=None,
+                    help="configuration to time (default: the defaults; also DYNSLAM_BENCH_CONFIG)")
     ap.add_argument("--_rss-child", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.config:
+        os.environ["DYNSLAM_BENCH_CONFIG"] = args.config
     if args._rss_child:
         print(json.dumps(_rss_child(args._rss_child)))
         return
+    print(f"configuration: {os.environ.get('DYNSLAM_BENCH_CONFIG', 'defaults')}")
 
     import jax
 

@@ -219,7 +219,7 @@ def main() -> None:
     args = ap.parse_args()
     stride = 1 if args.full else args.stride
     n_syn = 8 if args.full else 2
-    params = Params()
+    params = Params.paper()  # the windows of the paper-faithful features
     methods = [m for m in SOLVERS if m != "exact"] + list(BASELINES)
     lines = [f"# compare_solvers ({'full' if args.full else f'every {stride}th real window'}; "
              f"{n_syn} synthetic windows per size; jax {jax.__version__}, {jax.devices()[0].platform})", ""]

@@ -100,7 +100,7 @@ def main() -> None:
     ap.add_argument("--levels", type=int, default=3, help="grid values per parameter (4 parameters)")
     ap.add_argument("--figure", type=Path, default=Path(__file__).parent / "figures" / "tune_curve.png")
     args = ap.parse_args()
-    base = Params()
+    base = Params.paper()  # the surrogate models the paper-faithful (nearest) association
     t0 = time.perf_counter()
     train_scenes = [make_scene(fam, 1) for fam in SCENES]
     train = concat_windows([prepare_windows(sc.log, sc.truth, base.window) for sc in train_scenes])
