@@ -29,7 +29,7 @@ from dynslam_jax import Params, read_log
 from dynslam_jax.mapping import BACKENDS, beam_use, map_quality, occupancy_grid, registration_mask, trajectory_errors
 from dynslam_jax.mapping.writers import write_comparison_png
 from dynslam_jax.pipeline import classify_log
-from dynslam_jax.sim import demo_scene
+from dynslam_jax.sim import SCENES as FAMILIES, demo_scene, make_scene
 
 ROOT = Path(__file__).resolve().parent
 FIGURES = ROOT / "figures"
@@ -40,6 +40,9 @@ SCENES = [
     ("demo, person 1.0 m/s, seed 1", partial(demo_scene, n_scans=150, odom_noise=0.05, seed=1)),
     ("demo, person 0.5 m/s, seed 2", partial(demo_scene, n_scans=150, odom_noise=0.05, seed=2, person_speed_mps=0.5)),
     ("demo, person 1.5 m/s, seed 3", partial(demo_scene, n_scans=150, odom_noise=0.08, seed=3, person_speed_mps=1.5)),
+] + [
+    # every simulator family with movers, on a held-back seed
+    (f"{name}, seed 11", partial(make_scene, name, 11)) for name in FAMILIES if name != "corridor"
 ]
 
 
