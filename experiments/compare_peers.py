@@ -1,0 +1,283 @@
+"""Per-beam accuracy of dynslam-jax against DUFOMap and a naive baseline, with odometry only.
+
+    PYTHONPATH=. python experiments/compare_peers.py           # held-back seeds 11, 12, 13
+    PYTHONPATH=. python experiments/compare_peers.py --quick   # seed 11 only, a tiny DUFOMap grid
+
+Scenes: every family of dynslam_jax.sim.SCENES at its default parameters, seeds 11, 12 and 13
+(never 1 or 2, on which the defaults were chosen). Every method sees the log only: ranges and the
+drifting odometry poses (``log.laser_poses``), never the true poses. Scores
+(dynslam_jax.metrics.score) pool the beams of a family's seeds.
+
+Methods:
+
+* dynslam-jax with its defaults (``Params()``) and the paper-faithful configuration
+  (``Params.paper()``); a cumulative chain of options from the paper's configuration to the
+  defaults, one change a row; the defaults with in-window scan alignment (align_iterations=2).
+* DUFOMap (``pip install dufomap``, the ``peers`` extra; skipped with a message if missing), fed
+  the same poses, each 2D scan repeated at several heights (dynslam_jax.peers). Its settings
+  are chosen by a small grid maximising AA on ONE training scene (office, seed 1), then fixed.
+* naive: a beam is dynamic if its endpoint has no neighbour within 0.2 m in most of the next
+  5 scans (dynslam_jax.naive).
+
+Time: wall seconds per scene (120 scans x 180 beams), after one warm-up run on the tuning scene
+(so jit compilation is excluded), on this machine (2 shared cores; DUFOMap on 1 thread).
+
+Real logs (../shared/data, no labels): share of valid beams labelled dynamic by the paper's
+configuration and by the defaults, and a picture of a stretch of robotdata1 with a walking
+person, labelled by both.
+
+Writes experiments/results/compare_peers.md, experiments/figures/compare_peers.png and
+experiments/figures/real_before_after.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import math
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from dynslam_jax import Params, classify_log, read_log
+from dynslam_jax.metrics import score
+from dynslam_jax.naive import naive_labels
+from dynslam_jax.peers import DufomapParams, dufomap_available, dufomap_removed_share
+from dynslam_jax.sim import SCENES, make_scene
+from dynslam_jax.viz import plot_labels
+
+ROOT = Path(__file__).resolve().parent.parent
+DATA = ROOT.parent / "shared" / "data"
+if not DATA.exists():
+    DATA = Path("/work/shared/data")
+RESULTS = ROOT / "experiments" / "results" / "compare_peers.md"
+FIGURE = ROOT / "experiments" / "figures" / "compare_peers.png"
+REAL_FIGURE = ROOT / "experiments" / "figures" / "real_before_after.png"
+HELD_BACK = (11, 12, 13)
+TUNE_SCENE = ("office", 1)  # a training seed: DUFOMap's settings are chosen here only
+NO_MOVERS = "corridor"
+
+
+def configurations() -> list[tuple[str, Params]]:
+    """(row name, Params): the defaults, the paper, and the chain from one to the other."""
+    chain = [
+        ("paper + projective association", dict(association="projective")),
+        ("  + centered windows", dict(window_placement="centered")),
+        ("  + displacement static rule", dict(static_group="displacement")),
+        ("  + unmatched static", dict(unmatched="static")),
+        ("  + delta0 3 cm, +1 cm per m of range", dict(delta0_m=0.03, delta_per_range=0.01)),
+        ("  + solver seeded (= defaults)", dict(solver="seeded")),
+    ]
+    rows = [("dynslam-jax defaults", Params()), ("paper-faithful (Params.paper())", Params.paper())]
+    changes: dict = {}
+    for name, step in chain:
+        changes = {**changes, **step}
+        rows.append((name, Params.paper(**changes)))
+    # The chain must end exactly at the defaults, or the ablation does not explain them.
+    if rows[-1][1] != Params():
+        diff = {k: v for k, v in Params().to_dict().items() if rows[-1][1].to_dict()[k] != v}
+        raise AssertionError(f"the ablation chain does not end at the defaults; still differs in {diff}")
+    rows.append(("defaults + align_iterations=2", Params(align_iterations=2)))
+    return rows
+
+
+def dufomap_grid(quick: bool) -> list[DufomapParams]:
+    """DUFOMap settings tried on the tuning scene (min_removed is applied to each run's shares)."""
+    thin = (-0.1, 0.0, 0.1)
+    tall = tuple(float(z) for z in np.round(np.arange(-0.5, 0.51, 0.1), 2))
+    taller = tuple(float(z) for z in np.round(np.arange(-1.0, 1.01, 0.1), 2))
+    if quick:
+        return [DufomapParams(resolution_m=0.05, d_s_m=0.2, d_p=1, heights_m=tall, one_origin=True)]
+    grid = []
+    for res, d_s, d_p, heights, one in itertools.product(
+            (0.05, 0.1), (0.1, 0.2), (0, 1, 2), (thin, tall, taller), (False, True)):
+        grid.append(DufomapParams(resolution_m=res, d_s_m=d_s, d_p=d_p, heights_m=heights, one_origin=one))
+    return grid
+
+
+MIN_REMOVED = (0.0, 0.5)  # a beam is dynamic if more than this share of its copies is removed
+
+
+def tune_dufomap(quick: bool) -> tuple[DufomapParams, float, int, float]:
+    """(best settings, its AA, grid size, seconds) on the tuning scene, by AA."""
+    scene = make_scene(*TUNE_SCENE)
+    best, best_aa, n, t0 = None, -1.0, 0, time.perf_counter()
+    for p in dufomap_grid(quick):
+        share = dufomap_removed_share(scene.log, p)
+        for mr in MIN_REMOVED:
+            n += 1
+            labels = np.where(scene.log.valid, (share > mr).astype(np.int8), np.int8(-1))
+            aa = score(scene.truth, labels).aa
+            if not math.isnan(aa) and aa > best_aa:
+                best, best_aa = p._replace(min_removed=mr), aa
+    return best, best_aa, n, time.perf_counter() - t0
+
+
+def dufomap_labels_from(log, p: DufomapParams) -> np.ndarray:
+    share = dufomap_removed_share(log, p)
+    return np.where(log.valid, (share > p.min_removed).astype(np.int8), np.int8(-1))
+
+
+def fmt(v: float) -> str:
+    return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.3f}"
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="seed 11 only and a one-point DUFOMap grid (smoke run)")
+    ap.add_argument("--no-real", action="store_true", help="skip the real logs")
+    args = ap.parse_args(argv)
+    seeds = HELD_BACK[:1] if args.quick else HELD_BACK
+    families = list(SCENES)
+    t_start = time.perf_counter()
+
+    methods: list[tuple[str, object]] = [(name, p) for name, p in configurations()]
+    notes = []
+    if dufomap_available():
+        best, best_aa, n_grid, t_grid = tune_dufomap(args.quick)
+        print(f"DUFOMap tuned on {TUNE_SCENE[0]} seed {TUNE_SCENE[1]}: {n_grid} settings in {t_grid:.0f} s; "
+              f"best AA {best_aa:.3f} with {best}")
+        notes.append(f"DUFOMap settings (grid of {n_grid} on {TUNE_SCENE[0]} seed {TUNE_SCENE[1]}, AA {best_aa:.3f} "
+                     f"there): resolution {best.resolution_m} m, d_s {best.d_s_m} m, d_p {best.d_p}, "
+                     f"heights {best.heights_m[0]}..{best.heights_m[-1]} m ({len(best.heights_m)} copies), "
+                     f"{'one cloud per scan seen from z = 0' if best.one_origin else 'one cloud per height'}, "
+                     f"dynamic if more than {best.min_removed:.0%} of copies removed")
+        methods.append(("DUFOMap (tuned on office seed 1)", best))
+    else:
+        msg = "DUFOMap is not installed (pip install dufomap, or the 'peers' extra): its row is skipped"
+        print(msg)
+        notes.append(msg)
+    methods.append(("naive (no neighbour within 0.2 m in most of the next 5 scans)", "naive"))
+
+    def run(method, log):
+        if isinstance(method, Params):
+            return classify_log(log, method).labels
+        if isinstance(method, DufomapParams):
+            return dufomap_labels_from(log, method)
+        return naive_labels(log, radius_m=0.2, next_scans=5)
+
+    warm = make_scene(*TUNE_SCENE).log
+    for _, m in methods:
+        run(m, warm)
+
+    truths = {f: [] for f in families}
+    preds = {name: {f: [] for f in families} for name, _ in methods}
+    seconds = {name: 0.0 for name, _ in methods}
+    n_scenes = 0
+    for fam in families:
+        for seed in seeds:
+            scene = make_scene(fam, seed)
+            truths[fam].append(scene.truth)
+            n_scenes += 1
+            for name, m in methods:
+                t0 = time.perf_counter()
+                labels = run(m, scene.log)
+                seconds[name] += time.perf_counter() - t0
+                preds[name][fam].append(labels)
+        print(f"{fam}: done ({time.perf_counter() - t_start:.0f} s)", flush=True)
+
+    scores = {name: {f: score(np.concatenate(truths[f]), np.concatenate(preds[name][f])) for f in families}
+              for name, _ in methods}
+
+    lines = [f"Held-back seeds {', '.join(map(str, seeds))} of every family, odometry poses; beams pooled per family.",
+             "", "AA per family (corridor has no movers: SA); time per 120-scan scene.", ""]
+    header = "| method | " + " | ".join(f"{f} (SA)" if f == NO_MOVERS else f for f in families) + " | s / scene |"
+    lines += [header, "|" + "---|" * (len(families) + 2)]
+    for name, _ in methods:
+        cells = [fmt(scores[name][f].sa if f == NO_MOVERS else scores[name][f].aa) for f in families]
+        lines.append(f"| {name.strip()} | " + " | ".join(cells) + f" | {seconds[name] / n_scenes:.2f} |")
+    lines += ["", "SA / DA / F1 per family.", ""]
+    lines += ["| method | " + " | ".join(families) + " |", "|" + "---|" * (len(families) + 1)]
+    for name, _ in methods:
+        cells = [f"{fmt(s.sa)} / {fmt(s.da)} / {fmt(s.f1)}" for s in (scores[name][f] for f in families)]
+        lines.append(f"| {name.strip()} | " + " | ".join(cells) + " |")
+    lines += [""] + [f"- {n}" for n in notes]
+
+    if not args.no_real:
+        lines += ["", "Real logs (no labels): share of valid beams labelled dynamic.", "",
+                  "| log | paper-faithful | defaults |", "|---|---|---|"]
+        rd_labels = {}
+        for log_name in ("robotdata1.log", "run_1.log"):
+            log = read_log(DATA / log_name)
+            shares = []
+            for p in (Params.paper(), Params()):
+                lab = classify_log(log, p).labels
+                shares.append((lab == 1).sum() / max(int(log.valid.sum()), 1))
+                if log_name == "robotdata1.log":
+                    rd_labels[p == Params()] = (log, lab)
+            lines.append(f"| {log_name} | {shares[0]:.1%} | {shares[1]:.1%} |")
+        stretch = real_before_after(rd_labels[False][0], rd_labels[False][1], rd_labels[True][1])
+        lines += ["", f"Picture: robotdata1.log scans {stretch.start}-{stretch.stop - 1} "
+                  f"({REAL_FIGURE.relative_to(ROOT)})."]
+
+    figure(families, methods, scores)
+    lines += ["", f"Total run time {time.perf_counter() - t_start:.0f} s."]
+    text = "\n".join(lines)
+    print(text)
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text("# compare_peers\n\n`PYTHONPATH=. python experiments/compare_peers.py"
+                       + (" --quick" if args.quick else "") + "`\n\n" + text + "\n")
+
+
+def busiest_stretch(labels: np.ndarray, length: int = 30) -> slice:
+    """The ``length`` scans with the most beams labelled dynamic (where a person walks)."""
+    per_scan = (labels == 1).sum(axis=1)
+    window = np.convolve(per_scan, np.ones(length), mode="valid")
+    start = int(np.argmax(window))
+    return slice(start, start + length)
+
+
+def real_before_after(log, paper: np.ndarray, defaults: np.ndarray) -> slice:
+    """Both labellings of robotdata1's busiest stretch (by the defaults) side by side."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    stretch = busiest_stretch(defaults)
+    with tempfile.TemporaryDirectory() as tmp:
+        a = plot_labels(log, paper, Path(tmp) / "paper.png", title="paper-faithful", scans=stretch)
+        b = plot_labels(log, defaults, Path(tmp) / "defaults.png", title="defaults", scans=stretch)
+        images = [plt.imread(a), plt.imread(b)]
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5.5))
+    for ax, img in zip(axes, images):
+        ax.imshow(img)
+        ax.axis("off")
+    fig.suptitle(f"robotdata1.log scans {stretch.start}-{stretch.stop - 1}: before (paper) and after (defaults)")
+    fig.tight_layout()
+    REAL_FIGURE.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(REAL_FIGURE, dpi=110)
+    plt.close(fig)
+    return stretch
+
+
+def figure(families, methods, scores) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(14, 5))
+    width = 0.8 / len(methods)
+    x = np.arange(len(families))
+    cmap = plt.get_cmap("tab20")
+    for i, (name, _) in enumerate(methods):
+        vals = [scores[name][f].sa if f == NO_MOVERS else scores[name][f].aa for f in families]
+        vals = [0.0 if math.isnan(v) else v for v in vals]
+        ax.bar(x - 0.4 + (i + 0.5) * width, vals, width, label=name.strip(), color=cmap(i))
+    ax.axhline(0.95, color="k", lw=0.8, ls="--")
+    ax.set_xticks(x, [f"{f} (SA)" if f == NO_MOVERS else f for f in families])
+    ax.set_ylabel("AA (corridor: SA)")
+    ax.set_ylim(0, 1.02)
+    ax.set_title("Per-beam accuracy on held-back scenes, odometry poses")
+    ax.legend(fontsize=7, ncol=2, loc="lower left")
+    fig.tight_layout()
+    FIGURE.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(FIGURE, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()
