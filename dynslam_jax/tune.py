@@ -45,7 +45,7 @@ from .log import LaserLog
 __all__ = [
     "TrainWindows", "Softness", "TUNABLE", "prepare_windows", "concat_windows", "soft_dynamic",
     "soft_features", "SoftFeatures", "scene_windows", "write_params", "DEFAULT_TUNED",
-    "batch_loss", "tune", "TuneResult", "to_theta", "from_theta",
+    "batch_loss", "tune", "TuneResult", "to_theta", "from_theta", "loss_surface",
 ]
 
 DIST_CLIP_M = 10.0  # distances beyond this are "no match" whatever the gate (keeps d finite)
@@ -206,6 +206,26 @@ def batch_loss(theta: dict, batch: tuple, params: Params, soft: Softness, *, imp
     l_sta = jnp.sum(jnp.where(sta, -jnp.log1p(-p), 0.0)) / jnp.maximum(jnp.sum(sta, dtype=p.dtype), 1.0)
     has_dyn = jnp.any(dyn)
     return jnp.where(has_dyn, 0.5 * (l_dyn + l_sta), l_sta)
+
+
+def loss_surface(train: TrainWindows, params: Params, names: tuple[str, str], values_a, values_b,
+                 soft: Softness = Softness()) -> np.ndarray:
+    """(len(values_a), len(values_b)) :func:`batch_loss` over all of ``train`` with the two
+    parameters ``names`` set to each pair of values (the others from ``params``): the surface
+    :func:`tune` descends when its batch is the whole training set. One compiled program; the
+    grid points are evaluated one after another (bounded memory).
+    """
+    if len(names) != 2 or set(names) - set(TUNABLE):
+        raise ConfigError(f"expected two of the tunable parameters {', '.join(TUNABLE)}; got {names}")
+    a, b = np.meshgrid(np.asarray(values_a, np.float64), np.asarray(values_b, np.float64), indexing="ij")
+    grid = {}
+    for name, v in zip(names, (a.ravel(), b.ravel())):
+        if TUNABLE[name] == "log" and np.any(v <= 0):
+            raise ConfigError(f"parameter {name}: values must be > 0")
+        grid[name] = jnp.asarray(np.log(v) if TUNABLE[name] == "log" else v, jnp.float32)
+    batch = tuple(jnp.asarray(x) for x in train)
+    losses = jax.jit(lambda g: jax.lax.map(lambda th: batch_loss(th, batch, params, soft), g))(grid)
+    return np.asarray(losses).reshape(a.shape)
 
 
 # ------------------------------------------------------------------------------ tuning

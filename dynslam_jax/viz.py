@@ -9,9 +9,32 @@ import numpy as np
 from .io.atomic import atomic_path
 from .log import LaserLog
 
-__all__ = ["plot_labels"]
+__all__ = ["plot_labels", "draw_labels"]
 
 STATIC_COLOUR, DYNAMIC_COLOUR = "0.55", "#d62728"
+
+
+def draw_labels(ax, log: LaserLog, labels: np.ndarray, *, scans: slice | None = None, title: str = "",
+                legend: bool = True) -> dict[int, int]:
+    """Draw the beam endpoints of ``scans`` on matplotlib axes ``ax`` in the odometry frame:
+    static grey, dynamic red, and the laser path. Returns {label: points drawn} for 0 and 1."""
+    scans = scans or slice(None)
+    pts = log.endpoints_world()[scans]
+    lab = np.asarray(labels)[scans]
+    drawn = {}
+    for value, colour, size in ((0, STATIC_COLOUR, 0.6), (1, DYNAMIC_COLOUR, 2.5)):
+        sel = lab == value
+        drawn[value] = int(sel.sum())
+        ax.scatter(pts[sel][:, 0], pts[sel][:, 1], s=size, c=colour, linewidths=0,
+                   label=f"{'static' if value == 0 else 'dynamic'} ({sel.sum()})")
+    ax.plot(log.laser_poses[scans, 0], log.laser_poses[scans, 1], "b-", lw=1, label="laser path")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(title)
+    if legend:
+        ax.legend(loc="upper right", fontsize=8, markerscale=4)
+    return drawn
 
 
 def plot_labels(
@@ -32,21 +55,10 @@ def plot_labels(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    scans = scans or slice(None)
-    pts = log.endpoints_world()[scans]
-    panels = [("classified", labels[scans])] + ([("truth", truth[scans])] if truth is not None else [])
+    panels = [("classified", labels)] + ([("truth", truth)] if truth is not None else [])
     fig, axes = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 5.5), squeeze=False)
     for ax, (name, lab) in zip(axes[0], panels):
-        for value, colour, size in ((0, STATIC_COLOUR, 0.6), (1, DYNAMIC_COLOUR, 2.5)):
-            sel = lab == value
-            ax.scatter(pts[sel][:, 0], pts[sel][:, 1], s=size, c=colour, linewidths=0,
-                       label=f"{'static' if value == 0 else 'dynamic'} ({sel.sum()})")
-        ax.plot(log.laser_poses[scans, 0], log.laser_poses[scans, 1], "b-", lw=1, label="laser path")
-        ax.set_aspect("equal")
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
-        ax.set_title(f"{title} {name}".strip())
-        ax.legend(loc="upper right", fontsize=8, markerscale=4)
+        draw_labels(ax, log, lab, scans=scans, title=f"{title} {name}".strip())
     fig.tight_layout()
     path = Path(path)
     with atomic_path(path, suffix=".png") as tmp:
