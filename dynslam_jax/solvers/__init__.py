@@ -129,5 +129,5 @@ def solve(
         raise ValueError(f"expected d (..., t, n) with s {s.shape}; got d {d.shape}")
     root = jax.random.PRNGKey(seed)
     keys = jax.random.split(root, max(int(np.prod(batch)), 1)).reshape(batch + root.shape)
-    return _solve(P, s, mask, x0, keys, d, method=method, max_iter=max_iter or solver.default_max_iter,
+    return _solve(P, s, mask, x0, keys, d, method=method, max_iter=solver.default_max_iter if max_iter is None else max_iter,
                   nonempty=bool(nonempty))
