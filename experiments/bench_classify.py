@@ -71,6 +71,19 @@ def numpy_classify(log, params):
     return labels
 
 
+def timed(fn, repeats: int):
+    """(result, cold seconds, warm seconds of each repeat) of ``fn()``: the first call compiles."""
+    t0 = time.perf_counter()
+    fn()
+    cold = time.perf_counter() - t0
+    warm = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        warm.append(time.perf_counter() - t0)
+    return out, cold, warm
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--log", type=Path, default=ROOT.parent / "shared" / "data" / "robotdata1.log")
@@ -85,14 +98,7 @@ def main() -> None:
     log = read_log(args.log)
     params = Params.paper()
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    t0 = time.perf_counter()
-    cold = classify_log(log, params)
-    t_cold = time.perf_counter() - t0
-    warm = []
-    for _ in range(args.repeats):
-        t0 = time.perf_counter()
-        res = classify_log(log, params)
-        warm.append(time.perf_counter() - t0)
+    res, t_cold, warm = timed(lambda: classify_log(log, params), args.repeats)
     rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     t_warm = float(np.median(warm))
     print(f"log: {args.log.name}, {log.n_scans} scans x {log.n_beams} beams; paper-faithful: window {params.window}, "
@@ -112,14 +118,7 @@ def main() -> None:
         print(f"numpy (one window at a time): {t_np:.2f} s = {log.n_scans / t_np:,.0f} scans/s")
         print(f"speed-up jax warm vs numpy: {t_np / t_warm:.0f}x; labels agree on {agree:.5f} of beams")
     defaults = Params()
-    t0 = time.perf_counter()
-    classify_log(log, defaults)
-    d_cold = time.perf_counter() - t0
-    d_warm = []
-    for _ in range(args.repeats):
-        t0 = time.perf_counter()
-        dres = classify_log(log, defaults)
-        d_warm.append(time.perf_counter() - t0)
+    dres, d_cold, d_warm = timed(lambda: classify_log(log, defaults), args.repeats)
     dw = float(np.median(d_warm))
     ddyn = (dres.labels == 1).sum() / (dres.labels >= 0).sum()
     print(f"defaults (association {defaults.association}, solver {defaults.solver}): cold {d_cold:.2f} s, "
