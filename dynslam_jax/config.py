@@ -425,6 +425,5 @@ NUMERIC_UNITS = {
     "mf_temperature": "normalised local field",
     "mf_prior": "normalised local field",
 }
-assert set(NUMERIC_UNITS) == set(NumericParams._fields)
 
 DEFAULT_PARAMS = Params()

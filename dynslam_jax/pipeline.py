@@ -249,6 +249,18 @@ def _check_solver(params: Params, n_players: int) -> None:
         raise ConfigError(f"solver {params.solver!r} takes at most {solver.max_n} players; the log has {n_players}")
 
 
+def _plan(n_scans: int, n_players: int, params: Params, source: str):
+    """Windows, device mesh and windows per chunk of a log: (ref, nbr, mesh, devices, chunk).
+
+    Raises InputError naming ``source`` if the log is shorter than the window."""
+    check_length(n_scans, params.window, source)
+    ref, nbr = window_indices(n_scans, params.window, params.window_placement)
+    mesh = window_mesh(params.devices)
+    devices = _mesh_size(mesh)
+    chunk = _chunk_size(len(ref), chunk_for(n_players, params, devices=devices), devices)
+    return ref, nbr, mesh, devices, chunk
+
+
 def _check_log(log: LaserLog, params: Params) -> None:
     _check_solver(params, log.n_beams)
     if params.association == "projective":
@@ -293,7 +305,7 @@ def classify_log(
     every companion) labels its valid beams ``params.unmatched`` and the rest -1; a window
     whose players form one group (all static, all moving alike, zero spread, identical
     points, one player, a robot standing still) labels all of them static (0), because the
-    one-group labelling has the least energy (0) and the larger-size group is the static one;
+    one-group labelling has the least energy (0) and the only group is the static one;
     sizes are 1/max(sigma, sigma_min), finite when the spread is zero.
 
     Raises:
@@ -301,12 +313,8 @@ def classify_log(
       ConfigError: the solver cannot take this many beams.
     """
     params = params or Params()
-    check_length(log.n_scans, params.window, log.source)
     _check_log(log, params)
-    ref, nbr = window_indices(log.n_scans, params.window, params.window_placement)
-    mesh = window_mesh(params.devices)
-    devices = _mesh_size(mesh)
-    chunk = _chunk_size(len(ref), chunk_for(log.n_beams, params, devices=devices), devices)
+    ref, nbr, mesh, _, chunk = _plan(log.n_scans, log.n_beams, params, log.source)
     angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
     num, static = params.numeric(), static_options(params)
 
@@ -354,10 +362,7 @@ def classify_log_sweep(
     if n_grid == 0 or any(f.shape != (n_grid,) for f in fields):
         raise ConfigError(f"numeric parameter sets: expected (G,) arrays of one length G >= 1, got shapes "
                           f"{[f.shape for f in fields]}")
-    ref, nbr = window_indices(log.n_scans, params.window, params.window_placement)
-    mesh = window_mesh(params.devices)
-    devices = _mesh_size(mesh)
-    chunk = _chunk_size(len(ref), chunk_for(log.n_beams, params, devices=devices), devices)
+    ref, nbr, mesh, devices, chunk = _plan(log.n_scans, log.n_beams, params, log.source)
     g = grid_chunk_for(log.n_beams, n_grid, chunk, params, devices=devices)
     n_pad = -(-n_grid // g) * g
     padded = [np.concatenate([f, np.repeat(f[-1:], n_pad - n_grid)]) for f in fields]
@@ -382,7 +387,7 @@ def classify(log: LaserLog, params: Params | None = None, **overrides) -> np.nda
 
     ``overrides`` are parameter names of :class:`~dynslam_jax.Params` (e.g. ``window=10``).
     """
-    params = (params or Params()).replace(**overrides) if overrides else (params or Params())
+    params = (params or Params()).replace(**overrides)
     return classify_log(log, params).labels
 
 
@@ -404,12 +409,8 @@ def classify_cloud_log(
       -1 padding (a cloud with fewer points than players).
     """
     params = params or Params()
-    check_length(log.n_scans, params.window, log.source)
     _check_solver(params, log.n_players)
-    ref, nbr = window_indices(log.n_scans, params.window, params.window_placement)
-    mesh = window_mesh(params.devices)
-    devices = _mesh_size(mesh)
-    chunk = _chunk_size(len(ref), chunk_for(log.n_players, params, devices=devices), devices)
+    ref, nbr, mesh, _, chunk = _plan(log.n_scans, log.n_players, params, log.source)
     num, static = params.numeric(), static_options(params)
 
     def run(start, stop, keys):

@@ -82,7 +82,7 @@ def tiled_log(n_scans: int, seed: int = 0):
 
 
 def section_chunks(log, repeats: int) -> None:
-    from dynslam_jax import Params, classify_log
+    from dynslam_jax import classify_log
 
     print(f"\n## 1. throughput vs chunk_windows ({log.source}: {log.n_scans} scans, t=20, warm median of {repeats})")
     print(f"{'chunk_windows':>14} {'seconds':>9} {'scans/s':>9}")
@@ -93,7 +93,7 @@ def section_chunks(log, repeats: int) -> None:
 
 
 def _rss_child(n_scans: int) -> dict:
-    from dynslam_jax import Params, classify_log
+    from dynslam_jax import classify_log
 
     classify_log(tiled_log(200), _base())  # compiles the program of 128-window chunks
     rss0 = _rss_mb()
@@ -146,7 +146,6 @@ def synthetic_windows(n: int, t: int, c: int, seed: int = 0):
 def section_players(players: list[int], repeats: int) -> None:
     import jax
 
-    from dynslam_jax import Params
     from dynslam_jax.pipeline import chunk_for, classify_windows, static_options
 
     print(f"\n## 3a. time per window vs players per window (synthetic windows, t=20, {jax.devices()[0].platform}; "
@@ -167,7 +166,7 @@ def section_players(players: list[int], repeats: int) -> None:
 
 
 def section_window_length(log, repeats: int) -> None:
-    from dynslam_jax import Params, classify_log
+    from dynslam_jax import classify_log
 
     print(f"\n## 3b. time per window vs window length t ({log.source}: {log.n_scans} windows of 180 beams, warm)")
     print(f"{'t':>4} {'ms/window':>10} {'scans/s':>9}")
@@ -178,7 +177,7 @@ def section_window_length(log, repeats: int) -> None:
 
 
 def section_sweep(log) -> None:
-    from dynslam_jax import Params, classify_log
+    from dynslam_jax import classify_log
     from dynslam_jax.pipeline import classify_log_sweep
     from dynslam_jax.sweep import grid_numeric, parse_grid
 

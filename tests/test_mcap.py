@@ -22,7 +22,6 @@ from dynslam_jax.core.windows import gather_point_windows, gather_windows, windo
 from dynslam_jax.io import write_text_log
 from dynslam_jax.io.mcap import cloud_xyz, read_mcap_clouds, read_mcap_log, write_mcap_clouds
 from dynslam_jax.io.ros2_msgs import MSGDEFS
-from dynslam_jax.core.features import point_features
 from dynslam_jax.pipeline import chunk_for, classify_point_windows, label_window, static_options
 from dynslam_jax.sim import box_scene_3d, demo_scene
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from dynslam_jax import ConfigError, InputError, NumericParams, Params, classify, classify_log
+from dynslam_jax.config import NUMERIC_UNITS
 from dynslam_jax.core.windows import relative_poses, window_indices
 from dynslam_jax.pipeline import classify_windows
 
@@ -88,6 +89,7 @@ def test_params_validation_and_files(tmp_path):
 def test_numeric_params_are_the_non_static_fields():
     non_static = {name for name, _, static, _ in Params.describe() if not static}
     assert set(NumericParams._fields) <= non_static
+    assert set(NUMERIC_UNITS) == set(NumericParams._fields)  # every one has a unit for `sweep --list`
     # the rest are read by the numpy mapper, never by the compiled classifier
     mapping = ("icp_", "kiss_", "map_", "grid_")
     assert all(name.startswith(mapping) for name in non_static - set(NumericParams._fields))

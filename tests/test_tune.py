@@ -3,7 +3,6 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
-import pytest
 from typer.testing import CliRunner
 
 from dynslam_jax._implicit import fixed_point

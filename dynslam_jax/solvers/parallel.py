@@ -17,7 +17,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from .base import CONVERGED, MAX_ITER, flip_allowed, register
+from .base import MAX_ITER, flip_allowed, register
 from .icm import FLIP_RTOL, polish
 
 __all__ = ["icm_parallel", "POLISH_SWEEPS"]
