@@ -158,6 +158,37 @@ class Params:
         1.0, "a player starts dynamic if its mean normalised displacement exceeds this",
         static=False,
     )
+    # --- energy (core/energy.py: E = pairwise + field + spatial coherence) -----------------
+    pair_weight: float = _field(
+        1.0, "weight of the paper's pairwise term (Eq. 12: sizes and propensities)", static=False
+    )
+    field_weight: float = _field(
+        0.0,
+        "weight of the external field, each player's own evidence c_i * clip(init_threshold - "
+        "mean_d_i, -field_cap, field_cap) (c_i its share of observing companions), in units of "
+        "the window's coupling scale (0: the paper's energy)",
+        static=False,
+    )
+    field_cap: float = _field(
+        6.0, "the field's evidence is clipped to +-this many multiples of delta", static=False
+    )
+    smooth_weight: float = _field(
+        0.0,
+        "weight of the spatial coherence between neighbouring players on one surface, in units of "
+        "the window's coupling scale (0: none, the paper's energy)",
+        static=False,
+    )
+    smooth_radius_m: float = _field(
+        0.1, "coherence: neighbours' endpoints lie within this distance (plus smooth_per_range)",
+        static=False,
+    )
+    smooth_per_range: float = _field(
+        0.05, "coherence: the neighbour distance grows by this many metres per metre of range",
+        static=False,
+    )
+    smooth_span: int = _field(
+        2, "coherence, 2D: beams at most this many apart in the scan can be neighbours", static=True
+    )
     mf_temperature: float = _field(
         0.3,
         "temperature of the mean-field marginals of the differentiable classifier (dynslam tune), "
@@ -284,6 +315,13 @@ class Params:
             "delta_per_range": np.isfinite(self.delta_per_range) and self.delta_per_range >= 0,
             "init_threshold": bool(np.isfinite(self.init_threshold)),
             "mf_temperature": np.isfinite(self.mf_temperature) and self.mf_temperature > 0,
+            "pair_weight": np.isfinite(self.pair_weight) and self.pair_weight >= 0,
+            "field_weight": np.isfinite(self.field_weight) and self.field_weight >= 0,
+            "field_cap": np.isfinite(self.field_cap) and self.field_cap > 0,
+            "smooth_weight": np.isfinite(self.smooth_weight) and self.smooth_weight >= 0,
+            "smooth_radius_m": np.isfinite(self.smooth_radius_m) and self.smooth_radius_m >= 0,
+            "smooth_per_range": np.isfinite(self.smooth_per_range) and self.smooth_per_range >= 0,
+            "smooth_span": self.smooth_span >= 1,
             "mf_prior": np.isfinite(self.mf_prior) and self.mf_prior >= 0,
             "max_range_m": self.max_range_m > self.min_range_m >= 0,
             "icp_max_iterations": self.icp_max_iterations >= 1,
@@ -324,7 +362,8 @@ class Params:
         group of larger mean size, delta = 5 cm + 1 cm per metre travelled, and the report's
         sequential single-flip optimiser."""
         base = dict(association="nearest", window_placement="forward", static_group="size",
-                    unmatched="dynamic", delta0_m=0.05, delta_per_range=0.0, solver="icm")
+                    unmatched="dynamic", delta0_m=0.05, delta_per_range=0.0, solver="icm",
+                    pair_weight=1.0, field_weight=0.0, smooth_weight=0.0)
         return cls(**{**base, **changes})
 
     def numeric(self) -> "NumericParams":
@@ -407,6 +446,12 @@ class NumericParams(NamedTuple):
     min_observed: Any  # () count of companions
     mf_temperature: Any  # () unitless (normalised local field)
     mf_prior: Any  # () unitless (normalised local field)
+    pair_weight: Any  # () unitless
+    field_weight: Any  # () coupling scales
+    field_cap: Any  # () multiples of delta
+    smooth_weight: Any  # () coupling scales
+    smooth_radius_m: Any  # () metres
+    smooth_per_range: Any  # () metres per metre of range
 
 
 #: Unit of each numeric parameter (``dynslam sweep --list``).
@@ -424,6 +469,12 @@ NUMERIC_UNITS = {
     "min_observed": "companions",
     "mf_temperature": "normalised local field",
     "mf_prior": "normalised local field",
+    "pair_weight": "unitless",
+    "field_weight": "coupling scales",
+    "field_cap": "multiples of delta",
+    "smooth_weight": "coupling scales",
+    "smooth_radius_m": "m",
+    "smooth_per_range": "m/m of range",
 }
 
 DEFAULT_PARAMS = Params()

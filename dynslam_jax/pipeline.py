@@ -12,7 +12,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .config import NumericParams, Params
-from .core.energy import couplings
+from .core.energy import energy_terms
 from .core.features import WindowFeatures, point_features, window_features
 from .core.projective import projective_features
 from .core.windows import PointWindowBatch, WindowBatch, gather_point_windows, gather_windows, window_indices
@@ -64,30 +64,34 @@ def window_features_for(batch_row, angles, num: NumericParams, *, association, s
 
 
 def label_window(feats: WindowFeatures, valid_ref, num: NumericParams, key, *, solver, max_iter, init,
-                 unmatched, static_group, nonempty=False):
-    """Couplings, initial labels and the solver for one window's features (2D or 3D).
+                 unmatched, static_group, nonempty=False, ordered=True, smooth_span=2):
+    """The energy's terms, initial labels and the solver for one window's features (2D or 3D).
+
+    ``ordered``: the players are the beams of one ordered 2D scan (neighbours for the spatial
+    coherence along the scan), else unordered points (3D: neighbours by distance).
 
     Returns labels (n,) int8 of the reference points, energy, iterations, status, players.
     """
-    J = couplings(feats.propensity, feats.sizes, feats.player)
+    terms = energy_terms(feats, num, ordered=ordered, span=smooth_span)
     x0 = initial_labels(feats, init, num.init_threshold)
-    # the group with the larger mean of this score is the static one
+    # where the energy cannot tell the groups apart, the one with the larger mean of this is static
     staticness = feats.sizes if static_group == "size" else -feats.mean_d
-    res = solve_couplings(J, feats.player, x0, feats.sizes, key, method=solver, max_iter=max_iter,
-                          nonempty=nonempty, d=feats.d, staticness=staticness)
+    res = solve_couplings(terms.J, feats.player, x0, feats.sizes, key, method=solver, max_iter=max_iter,
+                          nonempty=nonempty, d=feats.d, staticness=staticness, h=terms.h)
     other = jnp.int8(1 if unmatched == "dynamic" else 0)
     labels = jnp.where(valid_ref, jnp.where(feats.player, res.labels, other), jnp.int8(-1))
     return labels.astype(jnp.int8), res.energy, res.iterations, res.status, jnp.sum(feats.player, dtype=jnp.int32)
 
 
-_SOLVE = ("solver", "max_iter", "init", "unmatched", "static_group", "nonempty")
+_SOLVE = ("solver", "max_iter", "init", "unmatched", "static_group", "nonempty", "smooth_span")
 _ASSOC = ("association", "search_beams", "align_iterations")
 
 
 def static_options(params: Params) -> dict:
     """The static (compiled-in) options of :func:`classify_windows` from ``params``."""
     return dict(solver=params.solver, max_iter=_max_iter(params), init=params.init, unmatched=params.unmatched,
-                static_group=params.static_group, nonempty=params.nonempty, association=params.association,
+                static_group=params.static_group, nonempty=params.nonempty, smooth_span=params.smooth_span,
+                association=params.association,
                 search_beams=params.search_beams, align_iterations=params.align_iterations)
 
 
@@ -151,7 +155,8 @@ def classify_point_windows(batch: PointWindowBatch, num: NumericParams, keys, **
 
     def one(row, key):
         q, q_valid, p, p_valid, travelled = row
-        return label_window(point_features(q, q_valid, p, p_valid, travelled, num), q_valid, num, key, **static)
+        return label_window(point_features(q, q_valid, p, p_valid, travelled, num), q_valid, num, key,
+                            ordered=False, **static)
 
     return jax.vmap(one)(tuple(batch), keys)
 

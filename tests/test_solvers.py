@@ -16,7 +16,7 @@ from dynslam_jax import SOLVERS, ConfigError, Params, solve
 from dynslam_jax.core.energy import couplings
 from dynslam_jax.core.features import point_features
 from dynslam_jax.solvers import BASELINES, INFEASIBLE, REGISTRY, solve_couplings
-from dynslam_jax.solvers.seeded import seeded_expansion
+from dynslam_jax.solvers.seeded import seeded_expansion, seeds
 
 N = 12  # every test problem is padded to this size: one compilation per method
 T = 4
@@ -279,13 +279,16 @@ def seeded_reference(J, mask, d):
 
 def test_seeded_expansion_equals_the_plain_loop():
     probs = random_problems(11)
-    xs, counts = jax.jit(jax.vmap(seeded_expansion))(*(jnp.asarray(probs[k]) for k in (0, 1, 4, 3)))
+    def expand(J, mask, d):
+        return seeded_expansion(J, mask, *seeds(mask, d))
+
+    xs, counts = jax.jit(jax.vmap(expand))(*(jnp.asarray(probs[k]) for k in (0, 1, 4)))
     for k in range(len(NAMES)):
         J, mask, _, s, d = (a[k] for a in probs)
         x, count = xs[k], counts[k]
         np.testing.assert_array_equal(np.asarray(x), seeded_reference(J.astype(np.float64), mask, d))
-        seeds = mask & (np.all(d <= 1.0, 0) | np.all(d > 1.0, 0))
-        assert int(count) == int((mask & ~seeds).sum())
+        seeded0 = mask & (np.all(d <= 1.0, 0) | np.all(d > 1.0, 0))
+        assert int(count) == int((mask & ~seeded0).sum())
 
 
 def test_kmeans_equals_the_plain_loop():
@@ -337,7 +340,7 @@ def test_solve_api_checks_and_batches():
     J, mask, x0, s, d = stack([PROBLEMS[k] for k in NAMES])
     P = np.ones((len(NAMES), N, N), np.float32)
     with pytest.raises(ConfigError):
-        solve(P, s, method="seeded")  # needs the displacements
+        solve(P, s, method="kmeans")  # needs the displacements
     with pytest.raises(ConfigError):
         solve(P, s, method="nope")
     res = solve(P, s, method="seeded", mask=mask, d=d, nonempty=True)

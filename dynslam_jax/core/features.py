@@ -33,6 +33,8 @@ class WindowFeatures(NamedTuple):
     propensity: jnp.ndarray  # (n, n) p_ij (0 where i or j is not a player)
     observed: jnp.ndarray | None = None  # (t, n) bool companions that observe each player
     #   (None: every companion of a player; set by the projective association)
+    points: jnp.ndarray | None = None  # (n, D) reference endpoints in the reference frame,
+    #   metres (the spatial coherence of the energy needs them)
 
 
 def endpoints(ranges_m: jnp.ndarray, angles_rad: jnp.ndarray, pose: jnp.ndarray) -> jnp.ndarray:
@@ -129,4 +131,4 @@ def point_features(
     prop = propensity(d)
     pair = player[:, None] & player[None, :]
     prop = jnp.where(pair, prop, 0.0)
-    return WindowFeatures(player=player, d=d, mean_d=mean_d, sizes=sizes, propensity=prop)
+    return WindowFeatures(player=player, d=d, mean_d=mean_d, sizes=sizes, propensity=prop, points=q)

@@ -241,4 +241,5 @@ def projective_features(
         common = common + both
     pair = player[:, None] & player[None, :] & (common > 0)
     prop = jnp.where(pair, 1.0 - acc / jnp.maximum(common, 1.0), 0.0)
-    return WindowFeatures(player=player, d=d, mean_d=mean_d, sizes=sizes, propensity=prop, observed=observed & player[None, :])
+    return WindowFeatures(player=player, d=d, mean_d=mean_d, sizes=sizes, propensity=prop,
+                          observed=observed & player[None, :], points=q)

@@ -4,14 +4,17 @@ A solver is a pure function of one problem,
 
     fn(J, mask, x0, key, max_iter, aux, nonempty) -> (x, iterations, status)
 
-with J (n, n) symmetric couplings (zero for non-players), mask (n,) bool players, x0 (n,) int8
+minimising the one energy of :mod:`dynslam_jax.core.energy`, E(x) = sum_{i<j} J_ij [x_i != x_j]
++ sum_i h_i x_i, with J (n, n) symmetric couplings (zero for non-players), the field
+h = ``aux.field`` (n,) (zeros: the paper's energy), mask (n,) bool players, x0 (n,) int8
 initial labels in {0, 1}, key a PRNG key (for randomised methods), max_iter a static bound,
-``aux`` an :class:`Aux` of per-player data that some methods need besides J (the seeded
-expansion needs the displacements, k-means its features), and ``nonempty`` a static bool: when
-True the result must put at least one player in each group ("both classes non-empty", the
-paper's Eq. 14). It is vmapped across windows by the caller. :func:`finish` turns its labels
-into a :class:`SolveResult`: non-players get 0, the group with the larger mean size becomes the
-static group 0 (the report's rule), and the energy is recomputed from scratch.
+``aux`` an :class:`Aux` of per-player data (the field; the displacements, which the seeded
+expansion's seeds and k-means use), and ``nonempty`` a static bool: when True the result must
+put at least one player in each group ("both classes non-empty", the paper's Eq. 14). It is
+vmapped across windows by the caller. :func:`finish` turns its labels into a
+:class:`SolveResult`: non-players get 0; where swapping the two groups leaves E unchanged
+(always without a field) the group with the larger mean ``staticness`` becomes the static
+group 0 (by default the sizes: the report's rule); and the energy is recomputed from scratch.
 
 Registered methods are of two kinds: ``"solver"`` (a minimiser: listed in ``SOLVERS``) and
 ``"baseline"`` (a labeller that does not minimise E: listed apart in ``BASELINES``).
@@ -23,7 +26,7 @@ from typing import Callable, NamedTuple
 
 import jax.numpy as jnp
 
-from ..core.energy import energy, flip_gains
+from ..core.energy import energy, flip_gains, swap_delta
 
 __all__ = [
     "SolveResult", "Solver", "Aux", "CONVERGED", "MAX_ITER", "INFEASIBLE", "finish", "REGISTRY",
@@ -47,6 +50,8 @@ class Aux(NamedTuple):
 
     d: jnp.ndarray  # (t, n) normalised displacements d_i^a (0 for non-players); t >= 1
     sizes: jnp.ndarray  # (n,) sizes s_i (> 0 for players)
+    field: jnp.ndarray  # (n,) external field h_i of the energy (0 for non-players)
+    has_d: bool = True  # static: d holds real displacements (False: zeros, none were given)
 
 
 class Solver(NamedTuple):
@@ -91,20 +96,23 @@ def flip_allowed(mask, sigma, nonempty: bool):
     return mask & jnp.where(sigma > 0, up > 1, down > 1)
 
 
-def make_nonempty(J, mask, x):
+def make_nonempty(J, mask, x, h=None):
     """x unchanged if both groups have a player (or there are < 2 players); otherwise the
     labelling one flip away with the lowest energy (the player whose flip costs least)."""
     x = jnp.where(mask, x, 0).astype(jnp.int8)
     ones = jnp.sum(mask & (x == 1))
     n = n_players(mask)
     trivial = (n >= 2) & ((ones == 0) | (ones == n))
-    gains = jnp.where(mask, flip_gains(J, x), jnp.inf)
+    gains = jnp.where(mask, flip_gains(J, x, h), jnp.inf)
     i = jnp.argmin(gains)
     return jnp.where(trivial, x.at[i].set(1 - x[i]), x).astype(jnp.int8)
 
 
-def finish(J, mask, sizes, x, iterations, status) -> SolveResult:
-    """Normalise a solver's labels: players only, static group = larger mean size."""
+def finish(J, mask, sizes, x, iterations, status, h=None) -> SolveResult:
+    """Normalise a solver's labels: players only; of the two orientations of the groups, the
+    one with the static group (0) of larger mean ``sizes`` (any staticness score) wherever the
+    swap leaves E unchanged -- always without a field; with one, only if the field's part of
+    E is unchanged too (within float tolerance), so the minimiser's choice stands."""
     x = jnp.where(mask, x, 0).astype(jnp.int8)
     in1 = mask & (x == 1)
     in0 = mask & (x == 0)
@@ -112,10 +120,13 @@ def finish(J, mask, sizes, x, iterations, status) -> SolveResult:
     mean1 = jnp.where(n1 > 0, jnp.sum(jnp.where(in1, sizes, 0.0)) / jnp.maximum(n1, 1.0), -jnp.inf)
     mean0 = jnp.where(n0 > 0, jnp.sum(jnp.where(in0, sizes, 0.0)) / jnp.maximum(n0, 1.0), -jnp.inf)
     swap = mean1 > mean0
+    if h is not None:
+        tol = 1e-6 * (jnp.sum(jnp.abs(h)) + 0.5 * jnp.sum(jnp.abs(J))) + 1e-30
+        swap = swap & (swap_delta(x, mask, h) <= tol)
     x = jnp.where(swap & mask, 1 - x, x).astype(jnp.int8)
     return SolveResult(
         labels=x,
-        energy=energy(J, x),
+        energy=energy(J, x, h),
         iterations=jnp.asarray(iterations, jnp.int32),
         status=jnp.asarray(status, jnp.int32),
     )

@@ -2,8 +2,8 @@
 
 Sweeps over the players in index order (``icm``) or in a fresh random order every sweep
 (``icm_random``); a player flips when that lowers E by more than a relative tolerance (1e-6 of
-its coupling mass, so float rounding cannot make it cycle). After each flip the local fields
-are updated in O(n). It stops after a sweep without flips (CONVERGED) or after ``max_iter``
+its coupling and field mass, so float rounding cannot make it cycle). The local fields
+u = J sigma - h (the flip gain of i is sigma_i u_i) are updated in O(n) after each flip. It stops after a sweep without flips (CONVERGED) or after ``max_iter``
 sweeps (MAX_ITER). E never rises. With ``nonempty`` a flip that would empty a group is not
 taken (the start must then already have both groups; :func:`solve` sees to that).
 
@@ -21,7 +21,7 @@ import jax.numpy as jnp
 
 from .base import CONVERGED, MAX_ITER, flip_allowed, make_nonempty, register
 
-__all__ = ["icm_sequential", "icm_random", "polish", "kl_pass", "FLIP_RTOL", "KL_DEPTH"]
+__all__ = ["icm_sequential", "icm_random", "polish", "kl_pass", "FLIP_RTOL", "KL_DEPTH", "POLISH_SWEEPS"]
 
 FLIP_RTOL = 1e-6  # a flip must gain more than this fraction of the player's coupling mass
 
@@ -64,14 +64,14 @@ def _sweeps(J, mask, sigma, h, tol, key, max_iter, nonempty: bool, randomised: b
     return sigma, h, sweep, done
 
 
-def kl_pass(J, mask, sigma, h, tol, depth: int, nonempty: bool):
+def kl_pass(J, mask, sigma, h, tol, depth: int, nonempty: bool, field=None):
     """One variable-depth pass (Kernighan-Lin / Fiduccia-Mattheyses): flip, one at a time and
     each at most once, the player whose flip costs least -- even if it raises E -- for
     ``depth`` flips; keep the prefix of flips with the lowest E if that is lower than the
     start by more than the tolerance. It escapes the local minima of single flips that differ
     from a lower one by a group of players (each flip alone raises E). O(depth * n).
 
-    Returns sigma, h and whether E fell.
+    ``h`` are the local fields J sigma - field. Returns sigma, h and whether E fell.
     """
     def step(carry, _):
         s, hh, locked, total = carry
@@ -94,14 +94,16 @@ def kl_pass(J, mask, sigma, h, tol, depth: int, nonempty: bool):
     keep = better & (jnp.arange(depth) <= k)
     toggle = jnp.zeros(sigma.shape, bool).at[order].max(keep)
     sigma = jnp.where(toggle, -sigma, sigma)
-    h = jnp.where(better, J @ sigma, h)  # refresh the fields exactly after a multi-flip move
+    fresh = J @ sigma if field is None else J @ sigma - field
+    h = jnp.where(better, fresh, h)  # refresh the fields exactly after a multi-flip move
     return sigma, h, better
 
 
-def _descend(J, mask, x0, key, max_iter, nonempty: bool, randomised: bool, depth: int = 0):
-    tol = FLIP_RTOL * jnp.sum(jnp.abs(J), axis=1)
+def _descend(J, mask, x0, key, max_iter, nonempty: bool, randomised: bool, depth: int = 0, field=None):
+    field = jnp.zeros(J.shape[:1], J.dtype) if field is None else jnp.where(mask, field, 0.0)
+    tol = FLIP_RTOL * (jnp.sum(jnp.abs(J), axis=1) + jnp.abs(field))
     sigma = jnp.where(mask, 2.0 * x0.astype(J.dtype) - 1.0, -1.0)
-    h = J @ sigma
+    h = J @ sigma - field
     sigma, h, sweep, done = _sweeps(J, mask, sigma, h, tol, key, max_iter, nonempty, randomised, jnp.int32(0))
     if depth:
         depth = min(depth, J.shape[0])
@@ -113,7 +115,7 @@ def _descend(J, mask, x0, key, max_iter, nonempty: bool, randomised: bool, depth
 
         def body(carry):
             sigma, h, sweep, done, _ = carry
-            sigma, h, moved = kl_pass(J, mask, sigma, h, tol, depth, nonempty)
+            sigma, h, moved = kl_pass(J, mask, sigma, h, tol, depth, nonempty, field)
             sigma, h, sweep, done = jax.lax.cond(
                 moved,
                 lambda: _sweeps(J, mask, sigma, h, tol, key, max_iter, nonempty, randomised, sweep),
@@ -129,26 +131,32 @@ def _descend(J, mask, x0, key, max_iter, nonempty: bool, randomised: bool, depth
 KL_DEPTH = 32  #: flips per variable-depth pass of the polish
 
 
+def _field(aux):
+    return None if aux is None else aux.field
+
+
 def icm_sequential(J, mask, x0, key, max_iter, aux=None, nonempty: bool = False):
-    """Sequential ICM in index order (deterministic; ``key`` and ``aux`` unused)."""
-    del aux
-    return _descend(J, mask, x0, key, max_iter, nonempty, randomised=False)
+    """Sequential ICM in index order (deterministic; ``key`` unused)."""
+    return _descend(J, mask, x0, key, max_iter, nonempty, randomised=False, field=_field(aux))
 
 
 def icm_random(J, mask, x0, key, max_iter, aux=None, nonempty: bool = False):
     """ICM visiting the players in a fresh random order every sweep, then variable-depth
     passes wherever single flips are stuck."""
-    del aux
-    return _descend(J, mask, x0, key, max_iter, nonempty, randomised=True, depth=KL_DEPTH)
+    return _descend(J, mask, x0, key, max_iter, nonempty, randomised=True, depth=KL_DEPTH, field=_field(aux))
 
 
-def polish(J, mask, x, max_sweeps: int, nonempty: bool):
+def polish(J, mask, x, max_sweeps: int, nonempty: bool, field=None):
     """The flip polish: index-order ICM and variable-depth passes from labels x (made
     non-trivial first when ``nonempty``); the final step of the methods that construct or
     round a labelling. E never rises. Returns (x, sweeps, status)."""
     if nonempty:
-        x = make_nonempty(J, mask, x)
-    return _descend(J, mask, x, None, max_sweeps, nonempty, randomised=False, depth=KL_DEPTH)
+        x = make_nonempty(J, mask, x, field)
+    return _descend(J, mask, x, None, max_sweeps, nonempty, randomised=False, depth=KL_DEPTH, field=field)
+
+
+#: Bound on the sweeps of the flip polish, for every method that ends with it.
+POLISH_SWEEPS = 50
 
 
 register(

@@ -1,9 +1,10 @@
 """Mean-field annealing: synchronous damped updates of the marginals, then rounding and polish.
 
 q_i is the probability that player i is in group 1. Under the mean field the cost of putting
-i in group 1 rather than 0 is h_i(q) = sum_j J_ij (1 - 2 q_j), and the update is
+i in group 1 rather than 0 is c_i(q) = sum_j J_ij (1 - 2 q_j) + h_i (h the energy's field),
+and the update is
 
-    q_i <- (1 - lam) q_i + lam * sigmoid(-beta * h_i(q) / r_i),   r_i = sum_j |J_ij|,
+    q_i <- (1 - lam) q_i + lam * sigmoid(-beta * c_i(q) / r_i),   r_i = sum_j |J_ij| + |h_i|,
 
 all players at once (one matrix-vector product per step). Dividing by r_i makes beta a
 dimensionless inverse temperature per player: couplings span six orders of magnitude (sizes
@@ -19,33 +20,40 @@ import jax
 import jax.numpy as jnp
 
 from .base import register
-from .icm import polish
+from .icm import POLISH_SWEEPS, polish
 
-__all__ = ["mean_field", "BETA_START", "BETA_END", "DAMPING", "POLISH_SWEEPS"]
+__all__ = ["mean_field", "anneal", "BETA_START", "BETA_END", "DAMPING"]
 
 BETA_START = 0.5  #: first inverse temperature (fields are in units of each player's |J| mass)
 BETA_END = 200.0  #: last inverse temperature (the marginals are then nearly 0 or 1)
 DAMPING = 0.5  #: lam, the share of the new marginal taken each step
-POLISH_SWEEPS = 50  #: bound on the ICM sweeps after rounding
 
 
-def mean_field(J, mask, x0, key, max_iter, aux=None, nonempty: bool = False):
-    del key, aux
-    r = jnp.sum(jnp.abs(J), axis=1)
+def anneal(J, mask, x0, steps: int, field=None):
+    """The annealed marginals q (n,) after ``steps`` damped synchronous updates (before rounding)."""
+    field = jnp.zeros(J.shape[:1], J.dtype) if field is None else jnp.where(mask, field, 0.0)
+    r = jnp.sum(jnp.abs(J), axis=1) + jnp.abs(field)
     r = jnp.where(r > 0, r, 1.0)
     q = jnp.where(mask, 0.25 + 0.5 * x0.astype(J.dtype), 0.0)
-    steps = max(int(max_iter), 1)
+    steps = max(int(steps), 1)
     ratio = (BETA_END / BETA_START) ** (1.0 / max(steps - 1, 1))
 
     def body(k, q):
         beta = BETA_START * ratio ** k.astype(J.dtype)
-        h = J @ (1.0 - 2.0 * q)
-        new = jax.nn.sigmoid(-beta * h / r)
+        cost = J @ (1.0 - 2.0 * q) + field
+        new = jax.nn.sigmoid(-beta * cost / r)
         return jnp.where(mask, (1.0 - DAMPING) * q + DAMPING * new, 0.0)
 
-    q = jax.lax.fori_loop(0, steps, body, q)
+    return jax.lax.fori_loop(0, steps, body, q)
+
+
+def mean_field(J, mask, x0, key, max_iter, aux=None, nonempty: bool = False):
+    del key
+    field = None if aux is None else aux.field
+    steps = max(int(max_iter), 1)
+    q = anneal(J, mask, x0, steps, field)
     x = (mask & (q > 0.5)).astype(jnp.int8)
-    x, sweeps, status = polish(J, mask, x, POLISH_SWEEPS, nonempty)
+    x, sweeps, status = polish(J, mask, x, POLISH_SWEEPS, nonempty, field)
     return x, jnp.int32(steps) + sweeps, status
 
 

@@ -1,6 +1,6 @@
 """Parallel ICM: every flip gain from one matrix-vector product, many players flipped at once.
 
-Each step computes the gains g = sigma * (J sigma) of all players and proposes to flip, at
+Each step computes the gains g = sigma * (J sigma - h) of all players and proposes to flip, at
 once, every player whose gain is at least a fraction ``a`` of the best gain (a = 0: every
 improving player; a = 1: only the best). The proposal is scored exactly (one more
 matrix-vector product); it is accepted if E falls by more than the tolerance (and, with
@@ -17,28 +17,27 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from ..core.energy import energy
 from .base import MAX_ITER, flip_allowed, register
-from .icm import FLIP_RTOL, polish
+from .icm import FLIP_RTOL, POLISH_SWEEPS, polish
 
-__all__ = ["icm_parallel", "POLISH_SWEEPS"]
-
-POLISH_SWEEPS = 50  #: bound on the sweeps of the final polish
-
-
-def _energy(J, sigma):
-    # The masked sum of energy(): no cancellation of large terms, so no drift over the steps.
-    return 0.5 * jnp.sum(jnp.where(sigma[:, None] != sigma[None, :], J, 0.0))
+__all__ = ["icm_parallel"]
 
 
 def icm_parallel(J, mask, x0, key, max_iter, aux=None, nonempty: bool = False):
-    del key, aux
-    tol = FLIP_RTOL * jnp.sum(jnp.abs(J), axis=1)
+    del key
+    field = jnp.zeros(J.shape[:1], J.dtype) if aux is None else jnp.where(mask, aux.field, 0.0)
+
+    def _energy(J, sigma):  # the one energy (its masked sum: no drift over the steps)
+        return energy(J, (sigma > 0).astype(jnp.int8), field)
+
+    tol = FLIP_RTOL * (jnp.sum(jnp.abs(J), axis=1) + jnp.abs(field))
     sigma = jnp.where(mask, 2.0 * x0.astype(J.dtype) - 1.0, -1.0)
-    h = J @ sigma
+    h = J @ sigma - field
     e = _energy(J, sigma)
     # A proposal must lower E by more than the summed tolerance of its players (and float
     # noise on E itself), so a rounding wobble is never taken for progress.
-    e_scale = 1e-6 * jnp.sum(jnp.abs(J))
+    e_scale = 1e-6 * (jnp.sum(jnp.abs(J)) + jnp.sum(jnp.abs(field)))
 
     def step(carry):
         sigma, h, e, a, it, done = carry
@@ -49,7 +48,7 @@ def icm_parallel(J, mask, x0, key, max_iter, aux=None, nonempty: bool = False):
         g_min = jnp.min(jnp.where(cand, g, 0.0))
         many = cand & (g <= a * g_min)
         sigma_p = jnp.where(many, -sigma, sigma)
-        h_p = J @ sigma_p
+        h_p = J @ sigma_p - field
         e_p = _energy(J, sigma_p)
         ok = (e_p < e - e_scale) & (jnp.sum(many) > 1)
         if nonempty:
@@ -79,7 +78,7 @@ def icm_parallel(J, mask, x0, key, max_iter, aux=None, nonempty: bool = False):
     sigma, h, e, a, it, done = jax.lax.while_loop(more, step, init)
     x = (sigma > 0).astype(jnp.int8)
     # Its fixed points are those of single flips; the polish adds the variable-depth passes.
-    x, sweeps, status = polish(J, mask, x, POLISH_SWEEPS, nonempty)
+    x, sweeps, status = polish(J, mask, x, POLISH_SWEEPS, nonempty, field)
     return x, it + sweeps, jnp.where(done, status, MAX_ITER)
 
 

@@ -2,10 +2,10 @@
 
 Labels become u = sigmoid(z) in [0, 1]^n and E its multilinear extension
 
-    E(u) = sum_{i<j} J_ij (u_i + u_j - 2 u_i u_j) = sum_i u_i (J 1)_i - u' J u,
+    E(u) = sum_{i<j} J_ij (u_i + u_j - 2 u_i u_j) + sum_i h_i u_i = sum_i u_i ((J 1)_i + h_i) - u' J u,
 
 which equals E on {0, 1}^n. The objective is E(u) - T sum_i r_i H(u_i), H the binary entropy
-and r_i = sum_j |J_ij| (so T is a dimensionless temperature per player, as in mean_field: its
+and r_i = sum_j |J_ij| + |h_i| (so T is a dimensionless temperature per player, as in mean_field: its
 stationary points are the mean-field fixed points at beta = 1/T). Adam (optax) minimises it
 over the logits z for ``max_iter`` steps while T falls geometrically from T_START to T_END;
 then u is rounded at 1/2 and polished by index-order ICM.
@@ -18,22 +18,22 @@ import jax.numpy as jnp
 import optax
 
 from .base import register
-from .icm import polish
+from .icm import POLISH_SWEEPS, polish
 
-__all__ = ["annealed_relaxation", "T_START", "T_END", "LEARNING_RATE", "POLISH_SWEEPS"]
+__all__ = ["annealed_relaxation", "relax", "T_START", "T_END", "LEARNING_RATE"]
 
 T_START = 2.0  #: first temperature
 T_END = 5e-3  #: last temperature
 LEARNING_RATE = 0.2  #: Adam step on the logits
 LOGIT_START = 1.0  #: |z| of the start (the initial labels, softened)
-POLISH_SWEEPS = 50  #: bound on the ICM sweeps after rounding
 
 
-def annealed_relaxation(J, mask, x0, key, max_iter, aux=None, nonempty: bool = False):
-    del key, aux
-    r = jnp.sum(jnp.abs(J), axis=1)
-    c = jnp.sum(J, axis=1)
-    steps = max(int(max_iter), 1)
+def relax(J, mask, x0, steps: int, field=None):
+    """The logits z (n,) after ``steps`` Adam steps of the annealed relaxation (before rounding)."""
+    field = jnp.zeros(J.shape[:1], J.dtype) if field is None else jnp.where(mask, field, 0.0)
+    r = jnp.sum(jnp.abs(J), axis=1) + jnp.abs(field)
+    c = jnp.sum(J, axis=1) + field
+    steps = max(int(steps), 1)
     ratio = (T_END / T_START) ** (1.0 / max(steps - 1, 1))
     # Normalise the objective by the total coupling mass: Adam is scale-free per coordinate,
     # but a common scale keeps its epsilon meaningful on every window.
@@ -60,8 +60,16 @@ def annealed_relaxation(J, mask, x0, key, max_iter, aux=None, nonempty: bool = F
         return optax.apply_updates(z, updates), state
 
     z, _ = jax.lax.fori_loop(0, steps, body, (z, state))
+    return z
+
+
+def annealed_relaxation(J, mask, x0, key, max_iter, aux=None, nonempty: bool = False):
+    del key
+    field = None if aux is None else aux.field
+    steps = max(int(max_iter), 1)
+    z = relax(J, mask, x0, steps, field)
     x = (mask & (z > 0.0)).astype(jnp.int8)
-    x, sweeps, status = polish(J, mask, x, POLISH_SWEEPS, nonempty)
+    x, sweeps, status = polish(J, mask, x, POLISH_SWEEPS, nonempty, field)
     return x, jnp.int32(steps) + sweeps, status
 
 
