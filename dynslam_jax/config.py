@@ -123,6 +123,25 @@ class Params:
     align_kernel_m: float = _field(
         0.1, "alignment: scale of the Geman-McClure kernel on point-to-line residuals", static=False
     )
+    # --- poses (dynslam_jax/poses.py, before the windows) --------------------------------
+    laser_time_offset_s: float = _field(
+        0.0, "the scans were taken this long before their stamps: each laser pose is read from "
+        "the log's pose track at stamp - offset (s, or stamp units; `dynslam poses` estimates it)",
+        static=True,
+    )
+    pose_refinement: str = _field(
+        "odometry",
+        "'odometry': the log's laser poses; 'scan_to_scan': each increment between consecutive "
+        "scans replaced by the one that aligns them (robust point-to-line ICP from the odometry)",
+        static=True,
+        choices=("odometry", "scan_to_scan"),
+    )
+    pose_iterations: int = _field(
+        8, "scan_to_scan: Gauss-Newton steps of each consecutive alignment", static=True
+    )
+    pose_kernel_m: float = _field(
+        0.1, "scan_to_scan: scale of the Geman-McClure kernel on point-to-line residuals", static=True
+    )
     unmatched: str = _field(
         "static",
         "label of a valid beam that is not a player (no match in some scan of its window); "
@@ -137,8 +156,22 @@ class Params:
     delta_per_m: float = _field(
         0.01, "growth of delta per metre travelled between the two scans (m/m)", static=False
     )
+    delta_per_turn: float = _field(
+        0.0, "growth of delta per radian turned between the two scans, per metre of the point's "
+        "range (m/(rad m)): heading error grows with the rotation", static=False
+    )
     delta_per_range: float = _field(
         0.01, "projective: growth of delta per metre of the point's range (m/m)", static=False
+    )
+    propensity_cap: float = _field(
+        float("inf"), "each companion's |d_i - d_j| in the propensity is clipped to this (multiples "
+        "of delta; inf: the paper's Eq. 13), so a few outlying companions cannot make two alike "
+        "players repel", static=False,
+    )
+    evidence: str = _field(
+        "mean", "a player's own evidence, thresholded by the start and by the field: the 'mean' "
+        "of its normalised displacements over the observing companions, or their 'median' "
+        "(robust to a few outlying companions)", static=True, choices=("mean", "median"),
     )
     sigma_min: float = _field(
         1e-3,
@@ -313,6 +346,11 @@ class Params:
             "occlusion_margin_m": np.isfinite(self.occlusion_margin_m) and self.occlusion_margin_m >= 0,
             "align_kernel_m": np.isfinite(self.align_kernel_m) and self.align_kernel_m > 0,
             "delta_per_range": np.isfinite(self.delta_per_range) and self.delta_per_range >= 0,
+            "delta_per_turn": np.isfinite(self.delta_per_turn) and self.delta_per_turn >= 0,
+            "propensity_cap": bool(self.propensity_cap > 0),
+            "laser_time_offset_s": bool(np.isfinite(self.laser_time_offset_s)),
+            "pose_iterations": self.pose_iterations >= 1,
+            "pose_kernel_m": np.isfinite(self.pose_kernel_m) and self.pose_kernel_m > 0,
             "init_threshold": bool(np.isfinite(self.init_threshold)),
             "mf_temperature": np.isfinite(self.mf_temperature) and self.mf_temperature > 0,
             "pair_weight": np.isfinite(self.pair_weight) and self.pair_weight >= 0,
@@ -437,12 +475,14 @@ class NumericParams(NamedTuple):
     delta0_m: Any  # () metres
     delta_per_m: Any  # () metres per metre travelled
     sigma_min: Any  # () unitless (normalised displacement)
+    propensity_cap: Any  # () multiples of delta
     init_threshold: Any  # () unitless (multiples of delta)
     edge_max_m: Any  # () metres
     edge_per_range: Any  # () metres per metre of range
     occlusion_margin_m: Any  # () metres
     align_kernel_m: Any  # () metres
     delta_per_range: Any  # () metres per metre of range
+    delta_per_turn: Any  # () metres per radian turned per metre of range
     min_observed: Any  # () count of companions
     mf_temperature: Any  # () unitless (normalised local field)
     mf_prior: Any  # () unitless (normalised local field)
@@ -460,12 +500,14 @@ NUMERIC_UNITS = {
     "delta0_m": "m",
     "delta_per_m": "m/m travelled",
     "sigma_min": "normalised displacement",
+    "propensity_cap": "multiples of delta",
     "init_threshold": "multiples of delta",
     "edge_max_m": "m",
     "edge_per_range": "m/m of range",
     "occlusion_margin_m": "m",
     "align_kernel_m": "m",
     "delta_per_range": "m/m of range",
+    "delta_per_turn": "m/(rad m of range)",
     "min_observed": "companions",
     "mf_temperature": "normalised local field",
     "mf_prior": "normalised local field",

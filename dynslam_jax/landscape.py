@@ -6,9 +6,12 @@ flips, their basins under steepest single-flip descent, and Hamming distances ar
 operations. These are the functions the notebooks in ``notebooks/`` plot; they are for study
 and tests, not for the classifier.
 
-A labelling is coded as an integer: bit i of ``code`` is the label of player i. E is invariant
-under swapping the two groups, so labelling ``c`` and its complement ``c ^ (2^n - 1)`` have the
-same energy, and every minimum appears twice; a *partition* is the pair of them.
+The energy is the classifier's (:mod:`dynslam_jax.core.energy`): E(x) = sum_{i<j} J_ij
+[x_i != x_j] + sum_i h_i x_i. A labelling is coded as an integer: bit i of ``code`` is the label
+of player i. Without a field (h = 0: the paper's energy) E is invariant under swapping the two
+groups, so labelling ``c`` and its complement ``c ^ (2^n - 1)`` have the same energy, and every
+minimum appears twice; a *partition* is the pair of them. With a field every labelling is its
+own state.
 """
 
 from __future__ import annotations
@@ -48,12 +51,14 @@ class SmallWindow(NamedTuple):
     sizes: np.ndarray  # (n,) float64 s_i > 0
     d: np.ndarray  # (t, n) float64 normalised displacements
     mean_d: np.ndarray  # (n,) float64 mean over the window of d
-    J: np.ndarray  # (n, n) float64 couplings (couplings_np(P, sizes))
+    J: np.ndarray  # (n, n) float64 couplings of the classifier's energy (pairwise + coherence)
     x0: np.ndarray  # (n,) int8 the classifier's initial labels (params.init, init_threshold)
     beams: np.ndarray  # (n,) int64 beam index of each player in the reference scan
     truth: np.ndarray  # (n,) int8 true labels (1 dynamic), -1 where no truth was given
     scan: int  # the reference scan
     n_players: int  # players of the whole window (before the cut)
+    h: np.ndarray  # (n,) float64 the energy's field (zeros: the paper's energy)
+    extra: np.ndarray  # (n, n) float64 J - couplings_np(P, sizes): pair weight and coherence (0: paper)
 
 
 @partial(jax.jit, static_argnames=("association", "search_beams", "align_iterations"))
@@ -113,10 +118,30 @@ def small_window(
     sizes = np.asarray(feats.sizes, np.float64)[beams]
     d = np.asarray(feats.d, np.float64)[:, beams]
     mean_d = np.asarray(feats.mean_d, np.float64)[beams]
-    w = SmallWindow(P=P, sizes=sizes, d=d, mean_d=mean_d, J=couplings_np(P, sizes),
+    extra, h, own = _terms(feats, params)
+    extra = extra[np.ix_(beams, beams)]
+    w = SmallWindow(P=P, sizes=sizes, d=d, mean_d=mean_d, J=couplings_np(P, sizes) + extra,
                     x0=np.zeros(n_players, np.int8), beams=beams, truth=lab[beams], scan=int(scan),
-                    n_players=int(len(cand)))
-    return w._replace(x0=start_labels(w, params.init_threshold, params.init))
+                    n_players=int(len(cand)), h=h[beams], extra=extra)
+    x0 = (own[beams] > params.init_threshold).astype(np.int8) if params.init == "threshold" else \
+        start_labels(w, params.init_threshold, params.init)
+    return w._replace(x0=x0)
+
+
+def _terms(feats, params: Params):
+    """(extra couplings, h, evidence) of a whole window as the classifier builds them, float64:
+    the classifier's J is couplings_np(P, sizes) + extra, extra = (pair_weight - 1) times the
+    pairwise couplings plus the coherence couplings (exactly 0 for the paper's energy)."""
+    from .core.energy import couplings, energy_terms, scan_neighbours
+    from .pipeline import player_evidence
+
+    own = player_evidence(feats, params.evidence)
+    t = energy_terms(feats, params.numeric(), ordered=True, span=params.smooth_span, evidence=own)
+    Jp = np.asarray(couplings(feats.propensity, feats.sizes, feats.player), np.float64)
+    A = np.asarray(scan_neighbours(feats.points, feats.player, params.smooth_radius_m, params.smooth_per_range,
+                                   params.smooth_span), np.float64)
+    extra = (params.pair_weight - 1.0) * Jp + params.smooth_weight * float(t.scale) * A
+    return extra, np.asarray(t.h, np.float64), np.asarray(own, np.float64)
 
 
 def start_labels(w: SmallWindow, threshold: float, mode: str = "threshold") -> np.ndarray:
@@ -143,20 +168,26 @@ def stack_windows(windows: list[SmallWindow]) -> SmallWindow:
 
 
 def couplings_np(P: np.ndarray, sizes: np.ndarray) -> np.ndarray:
-    """(n, n) float64 J_ij = s_j p_ij / s_i + s_i p_ji / s_j, zero diagonal (all n are players)."""
+    """(..., n, n) float64 pairwise couplings J_ij = s_j p_ij / s_i + s_i p_ji / s_j, zero
+    diagonal (all n are players; leading axes a batch), as :func:`dynslam_jax.core.energy.couplings`."""
     P, s = np.asarray(P, np.float64), np.asarray(sizes, np.float64)
-    w = P * s[None, :] / s[:, None]
-    J = w + w.T
-    np.fill_diagonal(J, 0.0)
+    w = P * s[..., None, :] / s[..., :, None]
+    J = w + np.swapaxes(w, -1, -2)
+    n = J.shape[-1]
+    J[..., np.arange(n), np.arange(n)] = 0.0
     return J
 
 
-def energy_np(J: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """E(x) = sum_{i<j} J_ij [x_i != x_j] for labels x (..., n) in {0, 1}: (...,) float64."""
+def energy_np(J: np.ndarray, x: np.ndarray, h: np.ndarray | None = None) -> np.ndarray:
+    """E(x) = sum_{i<j} J_ij [x_i != x_j] + sum_i h_i x_i for labels x (..., n) in {0, 1}:
+    (...,) float64 (the energy of :func:`dynslam_jax.core.energy.energy`, in numpy float64)."""
     # A masked sum rather than x.(J 1) - x'Jx: no cancellation (the one-group labellings are 0).
     x = np.asarray(x)
     cut = x[..., :, None] != x[..., None, :]
-    return 0.5 * np.sum(np.where(cut, np.asarray(J, np.float64), 0.0), axis=(-2, -1))
+    e = 0.5 * np.sum(np.where(cut, np.asarray(J, np.float64), 0.0), axis=(-2, -1))
+    if h is not None:
+        e = e + np.sum(np.where(x == 1, np.asarray(h, np.float64), 0.0), axis=-1)
+    return e
 
 
 def code_to_labels(codes, n: int) -> np.ndarray:
@@ -176,23 +207,23 @@ def _check_n(n: int) -> None:
         raise ConfigError(f"{n} players: enumeration takes at most {MAX_ENUM_N}")
 
 
-def enumerate_energies(J: np.ndarray) -> np.ndarray:
-    """(2^n,) float64 E of every labelling, indexed by its code; J (n, n) symmetric."""
+def enumerate_energies(J: np.ndarray, h: np.ndarray | None = None) -> np.ndarray:
+    """(2^n,) float64 E of every labelling, indexed by its code; J (n, n) symmetric, h (n,) or None."""
     J = np.asarray(J, np.float64)
     n = J.shape[0]
     _check_n(n)
     total = 1 << n
     out = np.empty(total)
     for start in range(0, total, _BLOCK):
-        out[start:start + _BLOCK] = energy_np(J, code_to_labels(np.arange(start, min(start + _BLOCK, total)), n))
+        out[start:start + _BLOCK] = energy_np(J, code_to_labels(np.arange(start, min(start + _BLOCK, total)), n), h)
     return out
 
 
 def hamming(codes, ref, n: int, *, up_to_swap: bool = True) -> np.ndarray:
     """Hamming distance between labellings ``codes`` and ``ref`` (codes; broadcast).
 
-    ``up_to_swap``: the distance between partitions, min(h, n - h), since a labelling and its
-    complement are the same partition (same energy).
+    ``up_to_swap``: the distance between partitions, min(h, n - h), since without a field a
+    labelling and its complement are the same partition (same energy).
     """
     h = np.bitwise_count(np.bitwise_xor(np.asarray(codes, np.int64), np.asarray(ref, np.int64))).astype(np.int64)
     return np.minimum(h, n - h) if up_to_swap else h
@@ -237,13 +268,14 @@ class Landscape(NamedTuple):
 
     n: int
     energies: np.ndarray  # (2^n,) float64 E by code
-    minima: np.ndarray  # (m,) int64 codes of the local minima with bit n-1 clear (one per partition), by E
+    minima: np.ndarray  # (m,) int64 codes of the local minima (without a field: bit n-1 clear, one per partition), by E
     minima_energy: np.ndarray  # (m,) float64
-    basin_size: np.ndarray  # (m,) int64 labellings whose steepest descent ends in the partition
-    basin: np.ndarray  # (2^n,) int64 minimum reached from each labelling (bit n-1 cleared)
-    ground: int  # code of the lowest labelling with bit n-1 clear (the trivial one, 0, on ties)
+    basin_size: np.ndarray  # (m,) int64 labellings whose steepest descent ends in the minimum (partition)
+    basin: np.ndarray  # (2^n,) int64 minimum reached from each labelling (without a field: bit n-1 cleared)
+    ground: int  # code of the lowest labelling (without a field with bit n-1 clear; all static, 0, on ties)
     ground_energy: float
-    trivial_wins: bool  # the one-group labelling (E = 0) is a global minimum
+    trivial_wins: bool  # the all-static labelling (E = 0) is a global minimum
+    symmetric: bool  # no field: a labelling and its complement are one partition
 
 
 def _canonical(codes, n: int) -> np.ndarray:
@@ -253,21 +285,25 @@ def _canonical(codes, n: int) -> np.ndarray:
     return np.where(codes >> (n - 1) & 1, codes ^ full, codes)
 
 
-def landscape(J: np.ndarray, *, rtol: float = 1e-9) -> Landscape:
-    """Enumerate the landscape of couplings J (n, n): energies, minima, basins, ground state."""
+def landscape(J: np.ndarray, h: np.ndarray | None = None, *, rtol: float = 1e-9) -> Landscape:
+    """Enumerate the landscape of the energy (J (n, n), field h (n,) or None): energies, minima,
+    basins, ground state. Without a field, labellings are grouped into partitions."""
     J = np.asarray(J, np.float64)
     n = J.shape[0]
-    E = enumerate_energies(J)
+    symmetric = h is None or not np.any(np.asarray(h))
+    E = enumerate_energies(J, None if symmetric else h)
     tol = _tol(E, rtol)
-    basin = _canonical(descent_basins(E, n, rtol=rtol), n)
+    canon = (lambda c: _canonical(c, n)) if symmetric else (lambda c: np.asarray(c, np.int64))
+    basin = canon(descent_basins(E, n, rtol=rtol))
     mins = np.flatnonzero(local_minima(E, n, rtol=rtol))
-    mins = np.unique(_canonical(mins, n))
+    mins = np.unique(canon(mins))
     mins = mins[np.argsort(E[mins], kind="stable")]
     sizes = np.array([np.sum(basin == m) for m in mins], np.int64)
-    half = E[: 1 << (n - 1)]  # bit n-1 clear; code 0 (trivial) first, so argmin prefers it on ties
+    half = E[: 1 << (n - 1)] if symmetric else E  # code 0 (all static) first: argmin prefers it on ties
     g = int(np.flatnonzero(half <= half.min() + tol)[0])
     return Landscape(n=n, energies=E, minima=mins, minima_energy=E[mins], basin_size=sizes, basin=basin,
-                     ground=g, ground_energy=float(E[g]), trivial_wins=bool(E[0] <= half.min() + tol))
+                     ground=g, ground_energy=float(E[g]), trivial_wins=bool(E[0] <= half.min() + tol),
+                     symmetric=bool(symmetric))
 
 
 # ------------------------------------------------------------------------------ solvers
@@ -280,7 +316,9 @@ def solver_trajectory(w: SmallWindow, method: str, bounds, *, nonempty: bool = F
     windows). What a bound counts is the method's own (sweeps for icm and icm_random, polish
     sweeps after the expansion for seeded, steps for the others, which end with the polish).
 
-    Bounds must be >= 1 (the start itself is ``energy_np(w.J, w.x0)``).
+    Bounds must be >= 1 (the start itself is ``energy_np(w.J, w.x0, w.h)``). The solvers see the
+    window's whole energy: the pairwise couplings of (P, sizes), the coherence as extra
+    couplings and the field.
 
     Returns (energies (K, ...) float32, iterations (K, ...) int32, status (K, ...) int32).
     """
@@ -289,9 +327,12 @@ def solver_trajectory(w: SmallWindow, method: str, bounds, *, nonempty: bool = F
     if any(int(b) < 1 for b in bounds):
         raise ConfigError(f"iteration bounds must be >= 1, got {list(bounds)}")
 
+    extra = np.asarray(w.extra) if np.any(np.asarray(w.extra)) else None
+    field = np.asarray(w.h) if np.any(np.asarray(w.h)) else None
     es, its, sts = [], [], []
     for b in bounds:
-        r = solve(w.P, w.sizes, method=method, init=w.x0, max_iter=int(b), seed=seed, nonempty=nonempty, d=w.d)
+        r = solve(w.P, w.sizes, method=method, init=w.x0, max_iter=int(b), seed=seed, nonempty=nonempty, d=w.d,
+                  field=field, extra_couplings=extra)
         es.append(np.asarray(r.energy))
         its.append(np.asarray(r.iterations))
         sts.append(np.asarray(r.status))

@@ -13,11 +13,12 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .config import NumericParams, Params
 from .core.energy import energy_terms
-from .core.features import WindowFeatures, point_features, window_features
+from .core.features import WindowFeatures, observed_median, point_features, window_features
 from .core.projective import projective_features
 from .core.windows import PointWindowBatch, WindowBatch, gather_point_windows, gather_windows, window_indices
 from .errors import ConfigError, InputError
 from .log import CloudLog, LaserLog
+from .poses import prepare_log
 from .solvers import solve_couplings
 from .solvers.base import REGISTRY
 
@@ -40,14 +41,20 @@ class Classification(NamedTuple):
     params: Params
 
 
-def initial_labels(feats: WindowFeatures, mode: str, threshold) -> jnp.ndarray:
+def player_evidence(feats: WindowFeatures, evidence: str) -> jnp.ndarray:
+    """(n,) a player's own evidence of motion: the 'mean' or the 'median' of its normalised
+    displacements over the observing companions."""
+    return feats.mean_d if evidence == "mean" else observed_median(feats.d, feats.observed)
+
+
+def initial_labels(feats: WindowFeatures, mode: str, threshold, evidence=None) -> jnp.ndarray:
     """(n,) int8 starting labels of one window.
 
-    'threshold': dynamic iff the mean normalised displacement exceeds ``threshold`` (report).
-    'paper': Eqs. 15-16 -- static if every d <= 1, dynamic if every d > 1; the undecided by
-    the threshold.
+    'threshold': dynamic iff the player's evidence (default its mean normalised displacement)
+    exceeds ``threshold`` (report). 'paper': Eqs. 15-16 -- static if every d <= 1, dynamic if
+    every d > 1; the undecided by the threshold.
     """
-    by_threshold = feats.mean_d > threshold
+    by_threshold = (feats.mean_d if evidence is None else evidence) > threshold
     if mode == "paper":
         all_static = jnp.all(feats.d <= 1.0, axis=0)
         all_dynamic = jnp.all(feats.d > 1.0, axis=0)
@@ -64,7 +71,7 @@ def window_features_for(batch_row, angles, num: NumericParams, *, association, s
 
 
 def label_window(feats: WindowFeatures, valid_ref, num: NumericParams, key, *, solver, max_iter, init,
-                 unmatched, static_group, nonempty=False, ordered=True, smooth_span=2):
+                 unmatched, static_group, nonempty=False, ordered=True, smooth_span=2, evidence="mean"):
     """The energy's terms, initial labels and the solver for one window's features (2D or 3D).
 
     ``ordered``: the players are the beams of one ordered 2D scan (neighbours for the spatial
@@ -72,10 +79,11 @@ def label_window(feats: WindowFeatures, valid_ref, num: NumericParams, key, *, s
 
     Returns labels (n,) int8 of the reference points, energy, iterations, status, players.
     """
-    terms = energy_terms(feats, num, ordered=ordered, span=smooth_span)
-    x0 = initial_labels(feats, init, num.init_threshold)
+    own = player_evidence(feats, evidence)
+    terms = energy_terms(feats, num, ordered=ordered, span=smooth_span, evidence=own)
+    x0 = initial_labels(feats, init, num.init_threshold, own)
     # where the energy cannot tell the groups apart, the one with the larger mean of this is static
-    staticness = feats.sizes if static_group == "size" else -feats.mean_d
+    staticness = feats.sizes if static_group == "size" else -own
     res = solve_couplings(terms.J, feats.player, x0, feats.sizes, key, method=solver, max_iter=max_iter,
                           nonempty=nonempty, d=feats.d, staticness=staticness, h=terms.h)
     other = jnp.int8(1 if unmatched == "dynamic" else 0)
@@ -83,7 +91,7 @@ def label_window(feats: WindowFeatures, valid_ref, num: NumericParams, key, *, s
     return labels.astype(jnp.int8), res.energy, res.iterations, res.status, jnp.sum(feats.player, dtype=jnp.int32)
 
 
-_SOLVE = ("solver", "max_iter", "init", "unmatched", "static_group", "nonempty", "smooth_span")
+_SOLVE = ("solver", "max_iter", "init", "unmatched", "static_group", "nonempty", "smooth_span", "evidence")
 _ASSOC = ("association", "search_beams", "align_iterations")
 
 
@@ -91,6 +99,7 @@ def static_options(params: Params) -> dict:
     """The static (compiled-in) options of :func:`classify_windows` from ``params``."""
     return dict(solver=params.solver, max_iter=_max_iter(params), init=params.init, unmatched=params.unmatched,
                 static_group=params.static_group, nonempty=params.nonempty, smooth_span=params.smooth_span,
+                evidence=params.evidence,
                 association=params.association,
                 search_beams=params.search_beams, align_iterations=params.align_iterations)
 
@@ -320,6 +329,7 @@ def classify_log(
     params = params or Params()
     _check_log(log, params)
     ref, nbr, mesh, _, chunk = _plan(log.n_scans, log.n_beams, params, log.source)
+    log = prepare_log(log, params)
     angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
     num, static = params.numeric(), static_options(params)
 
@@ -368,6 +378,7 @@ def classify_log_sweep(
         raise ConfigError(f"numeric parameter sets: expected (G,) arrays of one length G >= 1, got shapes "
                           f"{[f.shape for f in fields]}")
     ref, nbr, mesh, devices, chunk = _plan(log.n_scans, log.n_beams, params, log.source)
+    log = prepare_log(log, params)
     g = grid_chunk_for(log.n_beams, n_grid, chunk, params, devices=devices)
     n_pad = -(-n_grid // g) * g
     padded = [np.concatenate([f, np.repeat(f[-1:], n_pad - n_grid)]) for f in fields]

@@ -1,26 +1,37 @@
 """A differentiable surrogate of the classifier, and gradient tuning of its numeric parameters.
 
-The hard classifier (``pipeline.py``) is piecewise constant in its parameters. The surrogate
-replaces each hard decision by a smooth one, reusing the same feature pieces
-(:func:`core.features.associate`, :func:`core.features.propensity`, :func:`core.energy.couplings`):
+The hard classifier (``pipeline.py``) is piecewise constant in its parameters. The surrogate is
+the same computation with only the solver replaced, so that it is smooth in the parameters:
 
-* association: the nearest-neighbour distances do not depend on the parameters and are computed
-  once per window (:func:`prepare_windows`); a beam's *player weight* is the product over the
-  companions of sigmoid((gate_radius_m - dist) / gate_softness_m), instead of all(dist <= gate);
-* sizes: 1 / smoothmax(sigma, sigma_min), a softplus of width ``size_softness`` * sigma_min;
-* initial labels: sigmoid((mean_d - init_threshold) / threshold_softness);
-* the solver: mean-field marginals m (spins, in [-1, 1]) at the fixed point
-  m = tanh((J_hat m + mf_prior (2 x0 - 1)) / mf_temperature), J_hat the couplings with each
-  row divided by its absolute sum (the sign of (J m)_i is what single-flip descent follows),
-  x0 the soft initial labels. Its gradient comes from implicit differentiation
-  (:func:`dynslam_jax._implicit.fixed_point`);
-* P(dynamic) of a beam = w (1 + m) / 2 + (1 - w) [unmatched == 'dynamic'].
+* the association of every training window (projective: point-to-line distances and
+  visibility; nearest: nearest-endpoint distances), on the poses ``prepare_log`` gives, does not
+  depend on the tuned parameters and is computed once (:func:`prepare_windows`);
+* the features -- d = min(dist, gate) / delta with delta growing with travel, range and turn,
+  sizes, propensities, the players' evidence -- and the energy's terms -- the pairwise
+  couplings, the field, the spatial coherence -- are the *same functions* the classifier runs
+  (:func:`~dynslam_jax.core.projective.match_features`,
+  :func:`~dynslam_jax.core.features.dist_features`,
+  :func:`~dynslam_jax.core.energy.energy_terms`), differentiable almost everywhere;
+* the solver becomes the mean-field marginals m (spins, in [-1, 1]) at the fixed point
 
-Known difference: the hard solver's rule that the group of larger mean size is static is not
-modelled; the threshold field anchors the sign of m instead.
+      m = tanh(((J m) - h) / (T r) + mf_prior (2 x0 - 1)),   r_i = sum_j |J_ij| + |h_i|,
+
+  T = ``mf_temperature``, x0 the soft initial labels sigmoid((e - init_threshold) / width) (e
+  the players' evidence): -((J m) - h)_i is the energy's gradient in spin i, so at low T the
+  fixed point is a local minimum of E near the threshold start. Its gradient comes from
+  implicit differentiation (:func:`dynslam_jax._implicit.fixed_point`);
+* P(dynamic) of a beam = (1 + m) / 2 for players, [unmatched == 'dynamic'] for the others. With
+  the nearest association a beam's player weight is soft: the product over the companions of
+  sigmoid((gate_radius_m - dist) / gate_softness_m), instead of all(dist <= gate).
+
+Known differences from the hard classifier: the seeded expansion and its polish search more
+widely than the mean-field descent from the threshold start; where there is no field the
+static group of the hard classifier is chosen by a rule (``static_group``), which the surrogate
+replaces by the sign the threshold prior gives. :func:`agreement` measures how often the two
+agree, per beam, on given windows.
 
 :func:`tune` minimises a class-balanced per-beam cross entropy with optax (Adam) over random
-batches of windows, each batch vmapped, in unconstrained coordinates (log of positive
+batches of windows, each batch vmapped, in unconstrained coordinates (logarithms of positive
 parameters).
 """
 
@@ -35,41 +46,60 @@ import numpy as np
 import optax
 
 from ._implicit import fixed_point
-from .config import Params
-from .core.energy import couplings
-from .core.features import associate, endpoints, propensity
+from .config import NumericParams, Params
+from .core.energy import energy_terms
+from .core.features import associate, dist_features, endpoints
+from .core.projective import WindowMatches, match_features, projective_matches
 from .core.windows import gather_windows, window_indices
 from .errors import ConfigError
 from .log import LaserLog
 
 __all__ = [
-    "TrainWindows", "Softness", "TUNABLE", "prepare_windows", "concat_windows", "soft_dynamic",
-    "soft_features", "SoftFeatures", "scene_windows", "write_params", "DEFAULT_TUNED",
-    "batch_loss", "tune", "TuneResult", "to_theta", "from_theta", "loss_surface",
+    "TrainWindows", "Softness", "TUNABLE", "DEFAULT_TUNED", "PAPER_TUNED", "prepare_windows", "concat_windows",
+    "soft_dynamic", "scene_windows", "write_params", "batch_loss", "tune", "TuneResult", "to_theta", "from_theta",
+    "loss_surface", "agreement", "hard_labels", "tuned_names",
 ]
 
 DIST_CLIP_M = 10.0  # distances beyond this are "no match" whatever the gate (keeps d finite)
+LOG_FLOOR = 1e-3  # a non-negative parameter at 0 starts its tuning from this (log coordinates)
 
 #: Parameters :func:`tune` may change, and their coordinate ('log': positive, 'id': any real).
 TUNABLE: dict[str, str] = {
     "gate_radius_m": "log",
     "delta0_m": "log",
     "delta_per_m": "log",
+    "delta_per_range": "log",
+    "delta_per_turn": "log",
     "sigma_min": "log",
+    "propensity_cap": "log",
     "init_threshold": "id",
+    "pair_weight": "log",
+    "field_weight": "log",
+    "field_cap": "log",
+    "smooth_weight": "log",
+    "smooth_radius_m": "log",
+    "smooth_per_range": "log",
     "mf_temperature": "log",
     "mf_prior": "log",
 }
-#: What ``dynslam tune`` changes unless told otherwise: the parameters the hard classifier uses.
-DEFAULT_TUNED = ("gate_radius_m", "delta0_m", "delta_per_m", "sigma_min", "init_threshold")
+#: What ``dynslam tune`` changes by default (the projective pipeline): the uncertainty model,
+#: the evidence's threshold and the weights of the energy's three terms.
+DEFAULT_TUNED = ("delta0_m", "delta_per_range", "delta_per_turn", "gate_radius_m", "init_threshold",
+                 "pair_weight", "field_weight", "smooth_weight", "smooth_radius_m")
+#: ... and with the nearest-endpoint association (the paper's), whose other terms it lacks.
+PAPER_TUNED = ("gate_radius_m", "delta0_m", "delta_per_m", "sigma_min", "init_threshold")
+
+
+def tuned_names(params: Params) -> tuple[str, ...]:
+    """The parameters tuned by default for ``params``' association."""
+    return DEFAULT_TUNED if params.association == "projective" else PAPER_TUNED
 
 
 class Softness(NamedTuple):
     """Widths of the smooth stand-ins for the hard decisions (surrogate settings, not Params)."""
 
-    gate_m: float = 0.05  # metres: width of the gating sigmoid
+    gate_m: float = 0.05  # metres: width of the gating sigmoid (nearest association)
     threshold: float = 0.1  # unitless: width of the initial-threshold sigmoid
-    size: float = 0.1  # fraction of sigma_min: width of the softplus guard
     max_iter: int = 60  # mean-field iterations bound
     damping: float = 0.5
 
@@ -77,37 +107,54 @@ class Softness(NamedTuple):
 class TrainWindows(NamedTuple):
     """Windows with their parameter-free part precomputed, and the truth of their reference scan."""
 
-    dist: np.ndarray  # (W, t, B) float32 nearest-neighbour distances, metres (clipped)
+    dist: np.ndarray  # (W, t, B) float32 distances to each companion, metres (clipped)
+    observed: np.ndarray  # (W, t, B) bool companions that observe each beam (nearest: all)
+    turned: np.ndarray  # (W, t) float32 |rotation| of each companion, radians
+    points: np.ndarray  # (W, B, 2) float32 reference endpoints, metres
     valid: np.ndarray  # (W, B) bool reference beams with a return
     travelled_m: np.ndarray  # (W, t) float32
     truth: np.ndarray  # (W, B) int8 true labels of the reference scan
 
 
-@jax.jit
-def _associate_batch(ranges_ref, valid_ref, ranges_nbr, valid_nbr, rel_pose, angles):
-    def one(r, v, rn, vn, rel):
-        q = endpoints(r, angles, jnp.zeros((3,), r.dtype))
-        p = endpoints(rn, angles, rel)
-        d = associate(q, p, vn)
-        return jnp.minimum(d, DIST_CLIP_M)
+@partial(jax.jit, static_argnames=("association", "search_beams", "align_iterations"))
+def _match_batch(batch, angles, num, *, association, search_beams, align_iterations):
+    def one(ranges_ref, valid_ref, ranges_nbr, valid_nbr, rel_pose, travelled):
+        if association == "projective":
+            m = projective_matches(ranges_ref, valid_ref, ranges_nbr, valid_nbr, rel_pose, angles, num,
+                                   search_beams=search_beams, align_iterations=align_iterations)
+            return jnp.minimum(m.dist, DIST_CLIP_M), m.observed, m.turned, m.points
+        q = endpoints(ranges_ref, angles, jnp.zeros((3,), ranges_ref.dtype))
+        p = endpoints(ranges_nbr, angles, rel_pose)
+        dist = jnp.minimum(associate(q, p, valid_nbr), DIST_CLIP_M)
+        return dist, jnp.ones(dist.shape, bool), jnp.abs(rel_pose[:, 2]), q
 
-    return jax.vmap(one)(ranges_ref, valid_ref, ranges_nbr, valid_nbr, rel_pose)
+    return jax.vmap(one)(*batch)
 
 
-def prepare_windows(log: LaserLog, truth: np.ndarray, window: int, *, chunk: int = 64) -> TrainWindows:
-    """Every window of ``log`` (as the classifier forms them) with its truth (n_scans, n_beams)."""
+def prepare_windows(log: LaserLog, truth: np.ndarray, params: Params | int | None = None, *, chunk: int = 64
+                    ) -> TrainWindows:
+    """Every window of ``log`` as the classifier forms them with ``params`` (poses prepared,
+    windows placed, association computed), with the truth (n_scans, n_beams) of each reference
+    scan. An int ``params`` is a window length with the default parameters otherwise."""
+    from .poses import prepare_log
+
+    if params is None or isinstance(params, int):
+        params = Params() if params is None else Params(window=params)
     if truth.shape != log.ranges_m.shape:
         raise ConfigError(f"truth has shape {truth.shape}, the log {log.ranges_m.shape}")
-    ref, nbr = window_indices(log.n_scans, window)
+    log = prepare_log(log, params)
+    ref, nbr = window_indices(log.n_scans, params.window, params.window_placement)
     angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
-    dists, travelled = [], []
+    parts = []
     for start in range(0, len(ref), chunk):
         stop = min(start + chunk, len(ref))
         b = gather_windows(log, ref[start:stop], nbr[start:stop], pad_to=chunk)
-        d = _associate_batch(b.ranges_ref, b.valid_ref, b.ranges_nbr, b.valid_nbr, b.rel_pose, angles)
-        dists.append(np.asarray(d)[: stop - start])
-        travelled.append(b.travelled_m[: stop - start])
-    return TrainWindows(np.concatenate(dists), log.valid[ref], np.concatenate(travelled), truth[ref].astype(np.int8))
+        out = _match_batch(tuple(b), angles, params.numeric(), association=params.association,
+                           search_beams=params.search_beams, align_iterations=params.align_iterations)
+        parts.append([np.asarray(a)[: stop - start] for a in out] + [b.travelled_m[: stop - start]])
+    dist, observed, turned, points, travelled = (np.concatenate(x) for x in zip(*parts))
+    return TrainWindows(dist.astype(np.float32), observed, turned.astype(np.float32), points.astype(np.float32),
+                        log.valid[ref], travelled.astype(np.float32), truth[ref].astype(np.int8))
 
 
 def concat_windows(parts: list[TrainWindows]) -> TrainWindows:
@@ -121,13 +168,18 @@ def concat_windows(parts: list[TrainWindows]) -> TrainWindows:
 
 
 def to_theta(params: Params, names: tuple[str, ...]) -> dict[str, jnp.ndarray]:
-    """Unconstrained coordinates of the parameters ``names``."""
+    """Unconstrained coordinates of the parameters ``names`` (a non-negative parameter at 0
+    starts from ``LOG_FLOOR``)."""
     out = {}
     for n in names:
+        if n not in TUNABLE:
+            raise ConfigError(f"cannot tune {n}; tunable: {', '.join(TUNABLE)}")
         v = float(getattr(params, n))
-        if TUNABLE[n] == "log" and v <= 0:
-            raise ConfigError(f"parameter {n}={v} must be > 0 to be tuned")
-        out[n] = jnp.float32(np.log(v) if TUNABLE[n] == "log" else v)
+        if TUNABLE[n] == "log":
+            if v < 0 or not np.isfinite(v):
+                raise ConfigError(f"parameter {n}={v} must be finite and >= 0 to be tuned")
+            v = np.log(max(v, LOG_FLOOR))
+        out[n] = jnp.float32(v)
     return out
 
 
@@ -135,77 +187,116 @@ def from_theta(theta: dict) -> dict[str, jnp.ndarray]:
     return {n: (jnp.exp(v) if TUNABLE[n] == "log" else v) for n, v in theta.items()}
 
 
-def _values(params: Params, theta: dict) -> dict:
-    """Every numeric value the surrogate needs: tuned ones from theta, the rest from params."""
-    vals = {n: jnp.float32(getattr(params, n)) for n in TUNABLE}
-    vals.update(from_theta(theta))
-    return vals
+def _numeric(params: Params, theta: dict) -> NumericParams:
+    """The classifier's numeric parameters with the tuned ones from theta (traced)."""
+    return params.numeric()._replace(**from_theta(theta))
 
 
 # ------------------------------------------------------------------------------ surrogate
 
 
 def _mean_field_map(m, args):
-    jhat, field, inv_t = args
-    return jnp.tanh((jhat @ m + field) * inv_t)
+    J, h, inv_tr, prior = args
+    return jnp.tanh((J @ m - h) * inv_tr + prior)
 
 
-class SoftFeatures(NamedTuple):
-    weight: jnp.ndarray  # (B,) player weight in [0, 1] (soft all(dist <= gate))
-    d: jnp.ndarray  # (t, B) normalised displacements
-    mean_d: jnp.ndarray  # (B,)
-    sizes: jnp.ndarray  # (B,) 1 / smoothmax(sigma, sigma_min)
-    couplings: jnp.ndarray  # (B, B) J weighted by the player weights of both ends
+def _window_terms(row, num: NumericParams, params: Params, soft: Softness):
+    """(features, energy terms, soft player weight, evidence) of one training window."""
+    from .pipeline import player_evidence
+
+    dist, observed, turned, points, valid, travelled = row
+    if params.association == "projective":
+        feats = match_features(WindowMatches(dist, observed, turned, points), valid, travelled, num)
+        weight = feats.player.astype(dist.dtype)
+    else:  # every valid beam a player, weighted by a soft gate
+        feats = dist_features(dist, points, valid, travelled, num._replace(gate_radius_m=jnp.float32(jnp.inf)))
+        logw = jnp.sum(jax.nn.log_sigmoid((num.gate_radius_m - dist) / soft.gate_m), axis=0)
+        weight = jnp.where(valid, jnp.exp(logw), 0.0)
+    own = player_evidence(feats, params.evidence)
+    terms = energy_terms(feats, num, ordered=True, span=params.smooth_span, evidence=own)
+    return feats, terms, weight, own
 
 
-def soft_features(dist, valid, travelled_m, vals: dict, soft: Softness) -> SoftFeatures:
-    """The soft counterpart of :func:`core.features.point_features` for one window.
-
-    Args:
-      dist: (t, B) nearest-neighbour distances (metres); valid: (B,) bool; travelled_m: (t,).
-      vals: numeric parameter values by Params name (traced scalars).
-    """
-    logw = jnp.sum(jax.nn.log_sigmoid((vals["gate_radius_m"] - dist) / soft.gate_m), axis=0)
-    w = jnp.where(valid, jnp.exp(logw), 0.0)
-    delta = vals["delta0_m"] + vals["delta_per_m"] * travelled_m
-    d = dist / delta[:, None]
-    mean_d = jnp.mean(d, axis=0)
-    sigma = jnp.sqrt(jnp.mean((d - mean_d[None, :]) ** 2, axis=0) + 1e-12)
-    smin = vals["sigma_min"]
-    width = soft.size * smin
-    sizes = 1.0 / (smin + width * jax.nn.softplus((sigma - smin) / width))
-    J = couplings(propensity(d), sizes, jnp.ones(d.shape[1], bool)) * (w[:, None] * w[None, :])
-    return SoftFeatures(w, d, mean_d, sizes, J)
-
-
-def soft_dynamic(dist, valid, travelled_m, vals: dict, unmatched_dynamic: bool, soft: Softness, *, implicit: bool = True):
-    """P(dynamic) (B,) of the reference beams of one window (arguments as :func:`soft_features`)."""
-    f = soft_features(dist, valid, travelled_m, vals, soft)
-    jhat = f.couplings / (jnp.sum(jnp.abs(f.couplings), axis=1, keepdims=True) + 1e-12)
-    x0 = jax.nn.sigmoid((f.mean_d - vals["init_threshold"]) / soft.threshold)
-    field = vals["mf_prior"] * (2.0 * x0 - 1.0)
-    args = (jhat, field, 1.0 / vals["mf_temperature"])
-    m = fixed_point(_mean_field_map, (2.0 * x0 - 1.0).astype(dist.dtype), args,
+def soft_dynamic(row, num: NumericParams, params: Params, soft: Softness, *, implicit: bool = True):
+    """P(dynamic) (B,) of the reference beams of one training window (a tuple of one window's
+    TrainWindows fields but the truth)."""
+    feats, terms, w, own = _window_terms(row, num, params, soft)
+    J = terms.J * (w[:, None] * w[None, :])
+    h = terms.h * w
+    r = jnp.sum(jnp.abs(J), axis=1) + jnp.abs(h)
+    inv_tr = 1.0 / (num.mf_temperature * jnp.maximum(r, 1e-12))
+    x0 = jax.nn.sigmoid((own - num.init_threshold) / soft.threshold)
+    prior = num.mf_prior * (2.0 * x0 - 1.0)
+    m = fixed_point(_mean_field_map, (2.0 * x0 - 1.0).astype(J.dtype), (J, h, inv_tr, prior),
                     max_iter=soft.max_iter, damping=soft.damping, implicit=implicit)
-    other = 1.0 if unmatched_dynamic else 0.0
-    return f.weight * 0.5 * (1.0 + m) + (1.0 - f.weight) * other
+    other = 1.0 if params.unmatched == "dynamic" else 0.0
+    return w * 0.5 * (1.0 + m) + (1.0 - w) * other
 
 
-def batch_loss(theta: dict, batch: tuple, params: Params, soft: Softness, *, implicit: bool = True):
+def _rows(batch):
+    return batch[:6]
+
+
+def batch_loss(theta: dict, batch: tuple, params: Params, soft: Softness = Softness(), *, implicit: bool = True):
     """Class-balanced binary cross entropy of the batch's beams with a return in the truth.
 
-    batch: (dist (C, t, B), valid (C, B), travelled_m (C, t), truth (C, B)).
+    batch: the fields of a :class:`TrainWindows` of C windows, as arrays.
     """
-    dist, valid, travelled, truth = batch
-    vals = _values(params, theta)
-    fn = partial(soft_dynamic, vals=vals, unmatched_dynamic=params.unmatched == "dynamic", soft=soft, implicit=implicit)
-    p = jax.vmap(fn)(dist, valid, travelled)
+    truth = batch[6]
+    num = _numeric(params, theta)
+    p = jax.vmap(lambda *row: soft_dynamic(row, num, params, soft, implicit=implicit))(*_rows(batch))
     p = jnp.clip(p, 1e-6, 1.0 - 1e-6)
     dyn, sta = truth == 1, truth == 0
     l_dyn = jnp.sum(jnp.where(dyn, -jnp.log(p), 0.0)) / jnp.maximum(jnp.sum(dyn, dtype=p.dtype), 1.0)
     l_sta = jnp.sum(jnp.where(sta, -jnp.log1p(-p), 0.0)) / jnp.maximum(jnp.sum(sta, dtype=p.dtype), 1.0)
     has_dyn = jnp.any(dyn)
     return jnp.where(has_dyn, 0.5 * (l_dyn + l_sta), l_sta)
+
+
+@partial(jax.jit, static_argnames=("params", "soft"))
+def _soft_batch(batch, num, params: Params, soft: Softness):
+    return jax.vmap(lambda *row: soft_dynamic(row, num, params, soft))(*_rows(batch))
+
+
+@partial(jax.jit, static_argnames=("params",))
+def _hard_batch(batch, num, params: Params):
+    """The hard classifier's labels (C, B) of training windows (its solver on the same terms)."""
+    from .pipeline import label_window, static_options
+
+    static = static_options(params)
+    for k in ("association", "search_beams", "align_iterations"):
+        static.pop(k)
+
+    def one(dist, observed, turned, points, valid, travelled):
+        if params.association == "projective":
+            feats = match_features(WindowMatches(dist, observed, turned, points), valid, travelled, num)
+        else:
+            feats = dist_features(dist, points, valid, travelled, num)
+        return label_window(feats, valid, num, jax.random.PRNGKey(0), **static)[0]
+
+    return jax.vmap(one)(*_rows(batch))
+
+
+def hard_labels(train: TrainWindows, params: Params, *, chunk: int = 64) -> np.ndarray:
+    """(W, B) labels the classifier gives the reference beams of the training windows."""
+    num = params.numeric()
+    out = []
+    for s in range(0, len(train.dist), chunk):
+        b = tuple(jnp.asarray(a[s:s + chunk]) for a in train)
+        out.append(np.asarray(_hard_batch(b, num, params)))
+    return np.concatenate(out)
+
+
+def agreement(train: TrainWindows, params: Params, soft: Softness = Softness(), *, chunk: int = 64) -> float:
+    """Share of the players (beams with a return) where the surrogate's rounded P(dynamic) and the
+    hard classifier's label agree, over the windows of ``train``."""
+    hard = hard_labels(train, params, chunk=chunk)
+    num = params.numeric()
+    soft_p = np.concatenate([
+        np.asarray(_soft_batch(tuple(jnp.asarray(a[s:s + chunk]) for a in train), num, params, soft))
+        for s in range(0, len(train.dist), chunk)])
+    valid = train.valid
+    return float(np.mean((soft_p[valid] > 0.5) == (hard[valid] == 1)))
 
 
 def loss_surface(train: TrainWindows, params: Params, names: tuple[str, str], values_a, values_b,
@@ -241,7 +332,7 @@ def tune(
     train: TrainWindows,
     params: Params | None = None,
     *,
-    names: tuple[str, ...] = DEFAULT_TUNED,
+    names: tuple[str, ...] | None = None,
     steps: int = 60,
     batch: int = 16,
     lr: float = 0.05,
@@ -251,22 +342,24 @@ def tune(
 ) -> TuneResult:
     """Adam on the surrogate's loss over random batches of ``batch`` training windows.
 
+    ``train`` must come from :func:`prepare_windows` with the same association options as
+    ``params`` (default: the defaults). ``names`` default to :func:`tuned_names`.
     ``callback(step, loss, values)`` is called after each step (for progress). Returns the
-    parameters of the last step (clipped into their valid ranges by :class:`Params`). The
-    surrogate models the nearest-endpoint association, so the default start is
-    :meth:`Params.paper`.
+    parameters of the last step.
     """
-    params = params or Params.paper()
+    params = params or Params()
+    names = tuple(tuned_names(params) if names is None else names)
     unknown = set(names) - set(TUNABLE)
     if unknown:
         raise ConfigError(f"cannot tune {', '.join(sorted(unknown))}; tunable: {', '.join(TUNABLE)}")
-    theta = to_theta(params, tuple(names))
+    theta = to_theta(params, names)
     opt = optax.adam(lr)
     state = opt.init(theta)
 
     @jax.jit
     def step(theta, state, b):
         loss, grad = jax.value_and_grad(batch_loss)(theta, b, params, soft)
+        grad = jax.tree.map(lambda g: jnp.where(jnp.isfinite(g), g, 0.0), grad)
         with jax.numpy_dtype_promotion("standard"):  # optax mixes Python floats and int32 counts
             updates, state = opt.update(grad, state, theta)
         return optax.apply_updates(theta, updates), state, loss
@@ -288,15 +381,17 @@ def tune(
     return TuneResult(params.replace(**final), np.array(losses), {k: np.array(v) for k, v in history.items()})
 
 
-def scene_windows(scenes: list[str], seeds: list[int], window: int) -> TrainWindows:
-    """Training windows of the simulated scene families ``scenes`` with each of ``seeds``."""
+def scene_windows(scenes: list[str], seeds: list[int], params: Params | int | None = None) -> TrainWindows:
+    """Training windows of the simulated scene families ``scenes`` with each of ``seeds``, as
+    :func:`prepare_windows` forms them with ``params``. Scenes whose beam count differs from the
+    first are refused (windows are batched together)."""
     from .sim import make_scene
 
     parts = []
     for name in scenes:
         for seed in seeds:
             sc = make_scene(name, seed)
-            parts.append(prepare_windows(sc.log, sc.truth, window))
+            parts.append(prepare_windows(sc.log, sc.truth, params))
     return concat_windows(parts)
 
 

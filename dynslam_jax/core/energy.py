@@ -10,8 +10,9 @@ with symmetric couplings J (zero diagonal, zero rows for non-players) and an ext
 
 * **pairwise** (the paper's Eq. 12 with two groups): sum_{i != j} (s_j p_ij / s_i)[x_i != x_j]
   = sum_{i<j} Jp_ij [x_i != x_j], Jp_ij = s_j p_ij / s_i + s_i p_ji / s_j, times ``pair_weight``;
-* **field** (a player's own evidence): h_i = field_weight * Z * c_i * clip(tau - mean_d_i,
-  -field_cap, field_cap), tau = ``init_threshold``, c_i the share of the window's companions that
+* **field** (a player's own evidence): h_i = field_weight * Z * c_i * clip(tau - e_i,
+  -field_cap, field_cap), e_i the player's mean (or median: ``Params.evidence``) normalised
+  displacement, tau = ``init_threshold``, c_i the share of the window's companions that
   observe player i (its visibility count as a confidence). Positive h_i makes "dynamic" cost
   more: a player whose mean normalised displacement is below tau resists joining the moving
   group on the strength of its couplings alone, and one far above tau cannot be absorbed by
@@ -105,7 +106,7 @@ def radius_neighbours(points: jnp.ndarray, mask: jnp.ndarray, radius_m, per_rang
     return (pair & (gap2 <= lim * lim)).astype(points.dtype)
 
 
-def energy_terms(feats, num, *, ordered: bool, span: int) -> EnergyTerms:
+def energy_terms(feats, num, *, ordered: bool, span: int, evidence=None) -> EnergyTerms:
     """J and h of one window from its :class:`~dynslam_jax.core.features.WindowFeatures`.
 
     Args:
@@ -116,6 +117,7 @@ def energy_terms(feats, num, *, ordered: bool, span: int) -> EnergyTerms:
       ordered: the players are the beams of one ordered scan (2D): neighbours by
         :func:`scan_neighbours`; else by :func:`radius_neighbours`.
       span: static, beams apart that can be neighbours (ordered scans).
+      evidence: (n,) each player's own evidence the field thresholds (default ``feats.mean_d``).
     """
     mask = feats.player
     Jp = couplings(feats.propensity, feats.sizes, mask)
@@ -124,7 +126,8 @@ def energy_terms(feats, num, *, ordered: bool, span: int) -> EnergyTerms:
         conf = jnp.ones(mask.shape, Jp.dtype)
     else:
         conf = jnp.mean(feats.observed.astype(Jp.dtype), axis=0)
-    h = num.field_weight * Z * field(feats.mean_d, conf, mask, num.init_threshold, num.field_cap)
+    own = feats.mean_d if evidence is None else evidence
+    h = num.field_weight * Z * field(own, conf, mask, num.init_threshold, num.field_cap)
     if ordered:
         A = scan_neighbours(feats.points, mask, num.smooth_radius_m, num.smooth_per_range, span)
     else:

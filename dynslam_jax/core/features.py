@@ -22,7 +22,10 @@ import jax.numpy as jnp
 
 from ..config import NumericParams
 
-__all__ = ["WindowFeatures", "endpoints", "associate", "propensity", "window_features", "point_features"]
+__all__ = [
+    "WindowFeatures", "endpoints", "associate", "propensity", "window_features", "point_features", "dist_features",
+    "observed_median",
+]
 
 
 class WindowFeatures(NamedTuple):
@@ -67,14 +70,28 @@ def associate(q: jnp.ndarray, p: jnp.ndarray, p_valid: jnp.ndarray) -> jnp.ndarr
     return jnp.sqrt(best)
 
 
-def propensity(d: jnp.ndarray) -> jnp.ndarray:
-    """p_ij = 1 - (1/t) sum_a |d_i^a - d_j^a| for displacements d (t, n): (n, n)."""
+def propensity(d: jnp.ndarray, cap=jnp.inf) -> jnp.ndarray:
+    """p_ij = 1 - (1/t) sum_a min(|d_i^a - d_j^a|, cap) for displacements d (t, n): (n, n)
+    (``cap`` = inf: the paper's Eq. 13)."""
     # An unrolled sum over a (t is static and small) fuses into one pass over (n, n); a
     # (t, n, n) array reduced over t is ~10x slower on CPU.
     acc = jnp.zeros((d.shape[1], d.shape[1]), d.dtype)
     for a in range(d.shape[0]):
-        acc = acc + jnp.abs(d[a][:, None] - d[a][None, :])
+        acc = acc + jnp.minimum(jnp.abs(d[a][:, None] - d[a][None, :]), cap)
     return 1.0 - acc / d.shape[0]
+
+
+def observed_median(d: jnp.ndarray, observed: jnp.ndarray | None) -> jnp.ndarray:
+    """(n,) median over the observing companions of d (t, n) (every companion if ``observed``
+    is None; 0 where none observes)."""
+    t = d.shape[0]
+    if observed is None:
+        observed = jnp.ones(d.shape, bool)
+    srt = jnp.sort(jnp.where(observed, d, jnp.inf), axis=0)
+    cnt = jnp.sum(observed, axis=0, dtype=jnp.int32)
+    lo = jnp.take_along_axis(srt, jnp.clip((cnt - 1) // 2, 0, t - 1)[None, :], axis=0)[0]
+    hi = jnp.take_along_axis(srt, jnp.clip(cnt // 2, 0, t - 1)[None, :], axis=0)[0]
+    return jnp.where(cnt > 0, 0.5 * (lo + hi), 0.0)
 
 
 def window_features(
@@ -119,16 +136,23 @@ def point_features(
       travelled_m: (t,) distance travelled between the reference and each companion, metres.
       num: numeric parameters (scalars).
     """
-    dist = associate(q, p, p_valid)  # (t, n)
+    return dist_features(associate(q, p, p_valid), q, q_valid, travelled_m, num)
+
+
+def dist_features(dist: jnp.ndarray, q: jnp.ndarray, q_valid: jnp.ndarray, travelled_m: jnp.ndarray,
+                  num: NumericParams) -> WindowFeatures:
+    """Features of one window from its nearest-neighbour distances ``dist`` (t, n) metres
+    (:func:`associate`); q (n, D) the reference points, q_valid (n,), travelled_m (t,)."""
     player = q_valid & jnp.all(dist <= num.gate_radius_m, axis=0)
 
     delta = num.delta0_m + num.delta_per_m * travelled_m  # (t,)
     d = jnp.where(player[None, :], dist / delta[:, None], 0.0)
     mean_d = jnp.mean(d, axis=0)
-    sigma = jnp.sqrt(jnp.mean((d - mean_d[None, :]) ** 2, axis=0))
+    # (+ 1e-12: a finite gradient of the square root where the spread is zero; far below sigma_min)
+    sigma = jnp.sqrt(jnp.mean((d - mean_d[None, :]) ** 2, axis=0) + 1e-12)
     sizes = jnp.where(player, 1.0 / jnp.maximum(sigma, num.sigma_min), 0.0)
 
-    prop = propensity(d)
+    prop = propensity(d, num.propensity_cap)
     pair = player[:, None] & player[None, :]
     prop = jnp.where(pair, prop, 0.0)
     return WindowFeatures(player=player, d=d, mean_d=mean_d, sizes=sizes, propensity=prop, points=q)

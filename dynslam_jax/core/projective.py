@@ -33,7 +33,10 @@ import jax.numpy as jnp
 from ..config import NumericParams
 from .features import WindowFeatures, endpoints
 
-__all__ = ["ProjectiveMatch", "to_companion", "local_match", "align_companion", "projective_features"]
+__all__ = [
+    "ProjectiveMatch", "WindowMatches", "to_companion", "local_match", "align_companion", "projective_matches",
+    "match_features", "projective_features",
+]
 
 
 class ProjectiveMatch(NamedTuple):
@@ -183,27 +186,29 @@ def align_companion(
     return pose
 
 
-def projective_features(
+class WindowMatches(NamedTuple):
+    """The parameter-free part of one window's projective association (the tuner caches it)."""
+
+    dist: jnp.ndarray  # (t, n) metres from each reference point to each companion's surface (+inf: none)
+    observed: jnp.ndarray  # (t, n) bool: the companion can see the point (field of view, occlusion)
+    turned: jnp.ndarray  # (t,) |rotation| of each companion relative to the reference, radians
+    points: jnp.ndarray  # (n, 2) reference endpoints in the reference frame, metres
+
+
+def projective_matches(
     ranges_ref: jnp.ndarray,
     valid_ref: jnp.ndarray,
     ranges_nbr: jnp.ndarray,
     valid_nbr: jnp.ndarray,
     rel_pose: jnp.ndarray,
-    travelled_m: jnp.ndarray,
     angles_rad: jnp.ndarray,
     num: NumericParams,
     *,
     search_beams: int,
     align_iterations: int,
-) -> WindowFeatures:
-    """Features of one 2D window with scan-aware association (same arguments as
-    :func:`~dynslam_jax.core.features.window_features`, plus the two static options).
-
-    d_i^a = min(dist, gate) / delta_ia for the companions that observe player i, with
-    delta_ia = delta0 + delta_per_m * travelled_a + delta_per_range * range_i. Sizes and
-    propensities use only observed companions (a pair: those observing both); a valid beam
-    observed by no companion is not a player.
-    """
+) -> WindowMatches:
+    """The association of one 2D window: distances and visibility (arguments as
+    :func:`projective_features`)."""
     q = endpoints(ranges_ref, angles_rad, jnp.zeros((3,), ranges_ref.dtype))  # (n, 2)
     opts = dict(search_beams=search_beams, edge_max_m=num.edge_max_m, occlusion_margin_m=num.occlusion_margin_m,
                 edge_per_range=num.edge_per_range)
@@ -218,18 +223,34 @@ def projective_features(
         return local_match(to_companion(q, pose), valid_ref, r, v, angles_rad, **opts)
 
     mt = jax.vmap(match)(ranges_nbr, valid_nbr, rel_pose)  # fields (t, n, ...)
-    observed = mt.visible  # (t, n)
-    rng = ranges_ref.astype(q.dtype)
-    delta = (num.delta0_m + num.delta_per_m * travelled_m)[:, None] + num.delta_per_range * rng[None, :]
+    return WindowMatches(mt.dist, mt.visible, jnp.abs(rel_pose[:, 2]), q)
+
+
+def match_features(m: WindowMatches, valid_ref: jnp.ndarray, travelled_m: jnp.ndarray, num: NumericParams
+                   ) -> WindowFeatures:
+    """Features of one window from its :class:`WindowMatches` (differentiable in the numeric
+    parameters gate_radius_m, delta*, sigma_min, propensity_cap almost everywhere).
+
+    d_i^a = min(dist, gate) / delta_ia for the companions that observe player i, with
+    delta_ia = delta0 + delta_per_m * travelled_a + (delta_per_range + delta_per_turn *
+    |turned_a|) * range_i. Sizes and propensities use only observed companions (a pair: those
+    observing both); a valid beam observed by fewer than ``min_observed`` companions is not a
+    player.
+    """
+    q, observed = m.points, m.observed
+    rng = jnp.sqrt(jnp.sum(q * q, axis=-1))
+    delta = ((num.delta0_m + num.delta_per_m * travelled_m)[:, None]
+             + (num.delta_per_range + num.delta_per_turn * m.turned[:, None]) * rng[None, :])
     # No match within the gate where the companion could see the point: it has gone; its
     # displacement saturates at the gate.
-    d_obs = jnp.where(observed, jnp.minimum(mt.dist, num.gate_radius_m) / delta, 0.0)
+    d_obs = jnp.where(observed, jnp.minimum(m.dist, num.gate_radius_m) / delta, 0.0)
     w = observed.astype(q.dtype)
     count = jnp.sum(w, axis=0)
     player = valid_ref & (count >= num.min_observed)
     mean_d = jnp.where(player, jnp.sum(d_obs, axis=0) / jnp.maximum(count, 1.0), 0.0)
     var = jnp.sum(w * (d_obs - mean_d[None, :]) ** 2, axis=0) / jnp.maximum(count, 1.0)
-    sizes = jnp.where(player, 1.0 / jnp.maximum(jnp.sqrt(var), num.sigma_min), 0.0)
+    # (the + 1e-12 keeps the gradient of the square root finite where the spread is zero)
+    sizes = jnp.where(player, 1.0 / jnp.maximum(jnp.sqrt(var + 1e-12), num.sigma_min), 0.0)
     # unobserved entries carry the player's mean, so code reading d alone sees sensible values
     d = jnp.where(player[None, :], jnp.where(observed, d_obs, mean_d[None, :]), 0.0)
 
@@ -237,9 +258,30 @@ def projective_features(
     common = jnp.zeros_like(acc)
     for a in range(d.shape[0]):
         both = w[a][:, None] * w[a][None, :]
-        acc = acc + both * jnp.abs(d_obs[a][:, None] - d_obs[a][None, :])
+        acc = acc + both * jnp.minimum(jnp.abs(d_obs[a][:, None] - d_obs[a][None, :]), num.propensity_cap)
         common = common + both
     pair = player[:, None] & player[None, :] & (common > 0)
     prop = jnp.where(pair, 1.0 - acc / jnp.maximum(common, 1.0), 0.0)
     return WindowFeatures(player=player, d=d, mean_d=mean_d, sizes=sizes, propensity=prop,
                           observed=observed & player[None, :], points=q)
+
+
+def projective_features(
+    ranges_ref: jnp.ndarray,
+    valid_ref: jnp.ndarray,
+    ranges_nbr: jnp.ndarray,
+    valid_nbr: jnp.ndarray,
+    rel_pose: jnp.ndarray,
+    travelled_m: jnp.ndarray,
+    angles_rad: jnp.ndarray,
+    num: NumericParams,
+    *,
+    search_beams: int,
+    align_iterations: int,
+) -> WindowFeatures:
+    """Features of one 2D window with scan-aware association (same arguments as
+    :func:`~dynslam_jax.core.features.window_features`, plus the two static options):
+    :func:`projective_matches`, then :func:`match_features`."""
+    m = projective_matches(ranges_ref, valid_ref, ranges_nbr, valid_nbr, rel_pose, angles_rad, num,
+                           search_beams=search_beams, align_iterations=align_iterations)
+    return match_features(m, valid_ref, travelled_m, num)

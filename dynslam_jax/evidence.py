@@ -1,0 +1,225 @@
+"""Label-free evidence from a whole log: pseudo-labels from what other scans see (numpy).
+
+A real log has no labels, but it holds evidence of its own. A beam endpoint on a person who
+walked on leaves a cell that later (and earlier) scans *see through*: their beams pass through
+the cell and hit something behind it. An endpoint on a wall is *hit again and again* by the
+scans that look that way. Far enough apart in time (``min_gap_s`` .. ``max_gap_s``, so that the
+scans are not the ones a classifier's window compares, and the robot has moved), the two are
+nearly independent of the classifier's own evidence.
+
+:func:`pseudo_labels` puts every scan in one frame by the given poses (ICP over all beams, for
+a real log: :func:`icp_poses`), marks for every scan the grid cells its beams cross (stopping
+``stop_m`` short of the return) and the cells around its returns, and counts, for each
+endpoint within ``near_m`` of the robot, the distinct scans in its time range that crossed its
+cell (*through*) and that returned within one cell of it (*hits*):
+
+* pseudo-dynamic (1): through >= ``min_through`` and hits <= ``max_ratio`` * through;
+* pseudo-static (0): hits >= ``min_hits`` and through <= ``max_ratio`` * hits;
+* unknown (-1): anything else (seen too rarely, or both), beyond ``near_m``, or no return.
+
+A person who stands still for the whole span, a door that opens once, glass and grazing
+walls fool it; how far it can be trusted is measured on simulated scenes, where the truth is
+known (``experiments/real_logs.py``; README, *Real logs*).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .log import LaserLog
+
+__all__ = [
+    "EvidenceParams", "Evidence", "pseudo_labels", "icp_poses", "near_mask", "EvidenceScores", "evidence_scores",
+    "turn_rates", "turn_bias", "isolated_share",
+]
+
+
+class EvidenceParams(NamedTuple):
+    """Settings of :func:`pseudo_labels` (metres, seconds or stamp units)."""
+
+    cell_m: float = 0.1  # side of a grid cell
+    near_m: float = 8.0  # endpoints farther than this from the laser are not labelled
+    max_ray_m: float = 15.0  # returns farther than this neither clear nor hit
+    stop_m: float = 0.2  # a beam clears cells up to this much short of its return
+    min_gap_s: float = 5.0  # other scans at least this far in time ...
+    max_gap_s: float = 60.0  # ... and at most this far count
+    min_through: int = 2  # scans that must see through a cell for pseudo-dynamic
+    min_hits: int = 3  # scans that must hit near a cell for pseudo-static
+    max_ratio: float = 0.2  # the other count may be at most this share of the deciding one
+
+
+class Evidence(NamedTuple):
+    """What :func:`pseudo_labels` returns."""
+
+    labels: np.ndarray  # (n_scans, n_beams) int8: 1 pseudo-dynamic, 0 pseudo-static, -1 unknown
+    through: np.ndarray  # (n_scans, n_beams) int32 scans in the time range that crossed the cell
+    hits: np.ndarray  # (n_scans, n_beams) int32 scans in the time range that hit within a cell
+    near: np.ndarray  # (n_scans, n_beams) bool valid returns within near_m
+
+
+def near_mask(log: LaserLog, near_m: float) -> np.ndarray:
+    """(n_scans, n_beams) bool: valid returns within ``near_m`` of the laser."""
+    return log.valid & (log.ranges_m.astype(np.float64) <= near_m)
+
+
+def icp_poses(log: LaserLog, params=None) -> np.ndarray:
+    """(n_scans, 3) laser poses from scan-to-map ICP over every return (the mapper's numpy ICP)."""
+    from .mapping.odometry import numpy_icp_odometry
+
+    return numpy_icp_odometry(log, log.valid, params).poses
+
+
+def _cells(xy: np.ndarray, origin: np.ndarray, cell: float, width: int) -> np.ndarray:
+    ij = np.floor((xy - origin) / cell).astype(np.int64)
+    return ij[..., 1] * width + ij[..., 0]
+
+
+def _keys(cells: np.ndarray, scans: np.ndarray, n_scans: int) -> np.ndarray:
+    return np.unique(cells * n_scans + scans)
+
+
+def _count(keys: np.ndarray, cells: np.ndarray, lo: np.ndarray, hi: np.ndarray, n_scans: int) -> np.ndarray:
+    """Distinct scans j in [lo, hi) with (cell, j) in keys, per query."""
+    base = cells * n_scans
+    return (np.searchsorted(keys, base + hi) - np.searchsorted(keys, base + lo)).astype(np.int32)
+
+
+def pseudo_labels(log: LaserLog, poses: np.ndarray | None = None, settings: EvidenceParams = EvidenceParams(),
+                  *, chunk_scans: int = 64) -> Evidence:
+    """Pseudo-labels of every beam of ``log`` seen from ``poses`` (default: the log's laser poses).
+
+    Args:
+      log: the scans; stamps give the time ranges (seconds, or stamp units).
+      poses: (n_scans, 3) laser poses in one frame, e.g. :func:`icp_poses`.
+      settings: :class:`EvidenceParams`.
+      chunk_scans: scans whose rays are sampled at once (bounds memory).
+    """
+    s = settings
+    poses = log.laser_poses if poses is None else np.asarray(poses, np.float64)
+    n, b = log.n_scans, log.n_beams
+    r = log.ranges_m.astype(np.float64)
+    ret = log.valid & (r <= s.max_ray_m)
+    ang = poses[:, 2:3] + log.beam_angles_rad[None, :]
+    dirs = np.stack([np.cos(ang), np.sin(ang)], axis=-1)  # (n, b, 2)
+    ends = poses[:, None, :2] + np.where(ret, r, 0.0)[..., None] * dirs
+    pts = np.concatenate([poses[:, :2], ends[ret]])
+    origin = pts.min(axis=0) - 2 * s.cell_m
+    width = int(np.ceil((pts.max(axis=0)[0] - origin[0]) / s.cell_m)) + 3
+    step = 0.5 * s.cell_m
+
+    through_keys, hit_keys = [], []
+    offsets = np.array([(dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1)], np.float64) * s.cell_m
+    for start in range(0, n, chunk_scans):
+        stop = min(start + chunk_scans, n)
+        k = np.arange(start, stop)
+        # cells crossed: samples every half cell up to stop_m short of each return
+        reach = np.where(ret[k], r[k] - s.stop_m, 0.0)
+        m = int(np.ceil(max(float(reach.max()), 0.0) / step)) + 1
+        t = np.arange(m) * step  # (m,)
+        use = t[None, None, :] < reach[..., None]  # (c, b, m)
+        xy = poses[k, None, None, :2] + t[None, None, :, None] * dirs[k][:, :, None, :]
+        scan_of = np.broadcast_to(k[:, None, None], use.shape)
+        through_keys.append(_keys(_cells(xy[use], origin, s.cell_m, width), scan_of[use], n))
+        # cells around each return
+        e = ends[k][ret[k]]  # (h, 2)
+        js = np.broadcast_to(k[:, None], ret[k].shape)[ret[k]]
+        around = (e[:, None, :] + offsets[None]).reshape(-1, 2)
+        hit_keys.append(_keys(_cells(around, origin, s.cell_m, width), np.repeat(js, len(offsets)), n))
+    through_keys = np.unique(np.concatenate(through_keys))
+    hit_keys = np.unique(np.concatenate(hit_keys))
+
+    near = log.valid & (r <= s.near_m)
+    qk, qi = np.nonzero(near)
+    qc = _cells(ends[qk, qi], origin, s.cell_m, width)
+    t_stamp = log.stamps
+    lo1 = np.searchsorted(t_stamp, t_stamp[qk] - s.max_gap_s, side="left")
+    hi1 = np.searchsorted(t_stamp, t_stamp[qk] - s.min_gap_s, side="right")
+    lo2 = np.searchsorted(t_stamp, t_stamp[qk] + s.min_gap_s, side="left")
+    hi2 = np.searchsorted(t_stamp, t_stamp[qk] + s.max_gap_s, side="right")
+    thr = _count(through_keys, qc, lo1, hi1, n) + _count(through_keys, qc, lo2, hi2, n)
+    hit = _count(hit_keys, qc, lo1, hi1, n) + _count(hit_keys, qc, lo2, hi2, n)
+    lab = np.full(len(qk), -1, np.int8)
+    dyn = (thr >= s.min_through) & (hit <= s.max_ratio * thr)
+    sta = (hit >= s.min_hits) & (thr <= s.max_ratio * hit)
+    lab[dyn] = 1
+    lab[sta & ~dyn] = 0
+    labels = np.full((n, b), -1, np.int8)
+    through = np.zeros((n, b), np.int32)
+    hits = np.zeros((n, b), np.int32)
+    labels[qk, qi], through[qk, qi], hits[qk, qi] = lab, thr, hit
+    return Evidence(labels, through, hits, near)
+
+
+# ------------------------------------------------------------------------------ label-free scores
+
+
+class EvidenceScores(NamedTuple):
+    """How a labelling of a real log agrees with its pseudo-labels, and label-free symptoms."""
+
+    pseudo_sa: float  # pseudo-static near beams labelled static / pseudo-static near beams
+    pseudo_da: float  # pseudo-dynamic near beams labelled dynamic / pseudo-dynamic near beams
+    pseudo_aa: float  # sqrt(pseudo_sa * pseudo_da)
+    dynamic_confirmed: float  # near beams labelled dynamic that are pseudo-dynamic / near beams labelled dynamic
+    dynamic_share: float  # valid beams labelled dynamic / valid beams
+    turn_bias: float  # dynamic share in the fastest-turning tenth of the scans / in the rest
+    isolated_share: float  # dynamic beams with no dynamic neighbour beam / dynamic beams
+    median_range_dynamic_m: float
+    median_range_static_m: float
+    n_pseudo_dynamic: int
+    n_pseudo_static: int
+    n_dynamic_near: int
+
+
+def turn_rates(log: LaserLog, half_span: int = 2) -> np.ndarray:
+    """(n_scans,) |rotation rate| of the laser poses over +-half_span scans (rad per stamp unit)."""
+    n = log.n_scans
+    th = np.unwrap(log.laser_poses[:, 2])
+    k = np.arange(n)
+    a, b = np.clip(k - half_span, 0, n - 1), np.clip(k + half_span, 0, n - 1)
+    return np.abs(th[b] - th[a]) / np.maximum(log.stamps[b] - log.stamps[a], 1e-12)
+
+
+def turn_bias(log: LaserLog, labels: np.ndarray, share: float = 0.1) -> float:
+    """Dynamic share (of valid beams) in the ``share`` of scans that turn fastest, divided by
+    the dynamic share in the other scans (1: labels do not depend on turning)."""
+    rate = turn_rates(log)
+    fast = rate >= np.quantile(rate, 1.0 - share)
+    dyn = labels == 1
+    valid = labels >= 0
+    a = dyn[fast].sum() / max(valid[fast].sum(), 1)
+    b = dyn[~fast].sum() / max(valid[~fast].sum(), 1)
+    return float(a / b) if b > 0 else float("nan")
+
+
+def isolated_share(labels: np.ndarray) -> float:
+    """Share of the dynamic beams whose neighbouring beams (i - 1, i + 1) are both not dynamic."""
+    dyn = labels == 1
+    left = np.zeros_like(dyn)
+    right = np.zeros_like(dyn)
+    left[:, 1:] = dyn[:, :-1]
+    right[:, :-1] = dyn[:, 1:]
+    iso = dyn & ~left & ~right
+    return float(iso.sum() / dyn.sum()) if dyn.any() else float("nan")
+
+
+def evidence_scores(log: LaserLog, labels: np.ndarray, ev: Evidence) -> EvidenceScores:
+    """Scores of ``labels`` (n_scans, n_beams) against the pseudo-labels ``ev`` of the same log."""
+    near = ev.near
+    dyn = labels == 1
+    pd, ps = ev.labels == 1, ev.labels == 0
+    sa = float((~dyn[ps]).mean()) if ps.any() else float("nan")
+    da = float(dyn[pd].mean()) if pd.any() else float("nan")
+    dn = dyn & near
+    r = log.ranges_m.astype(np.float64)
+    stat = (labels == 0) & log.valid
+    return EvidenceScores(
+        pseudo_sa=sa, pseudo_da=da, pseudo_aa=float(np.sqrt(sa * da)),
+        dynamic_confirmed=float(pd[dn].mean()) if dn.any() else float("nan"),
+        dynamic_share=float(dyn.sum() / max(log.valid.sum(), 1)),
+        turn_bias=turn_bias(log, labels), isolated_share=isolated_share(labels),
+        median_range_dynamic_m=float(np.median(r[dyn])) if dyn.any() else float("nan"),
+        median_range_static_m=float(np.median(r[stat])) if stat.any() else float("nan"),
+        n_pseudo_dynamic=int(pd.sum()), n_pseudo_static=int(ps.sum()), n_dynamic_near=int(dn.sum()),
+    )

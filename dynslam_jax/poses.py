@@ -1,0 +1,212 @@
+"""Laser poses from the log's own scans: scan-to-scan refinement and the laser-odometry time offset.
+
+The classifier compares scans put in one frame by the log's laser poses. On real robots those
+poses are wheel odometry read at the laser's time stamp, and while the robot turns they are
+wrong in ways the drift model of a simulator does not show: the stamp is late or jitters (the
+CMU logs' scans are stamped 0.07 / 0.15 s apart in turn; at 1 rad/s, 65 ms is 3.7 deg, 0.3 m at
+5 m), the wheels slip, the heading is misread. A wall then moves between two scans of one
+window, and the classifier calls it dynamic.
+
+* :func:`refine_poses` replaces each increment between consecutive scans by the one that aligns
+  them: a few Gauss-Newton steps of robust point-to-line ICP (the projective matcher of
+  :mod:`dynslam_jax.core.projective`, a Geman-McClure kernel so that movers do not pull the
+  fit), started from the odometry increment. Directions the scene does not constrain (a
+  corridor's length) keep the odometry, through the damping; an alignment that fails (too few
+  matches, an implausible correction) keeps the odometry increment. The refined poses are
+  the increments chained from the first pose: they drift like any odometry, which does not
+  matter -- the classifier uses only poses relative to a window's reference scan.
+* :func:`estimate_time_offset` finds the laser-odometry time offset tau (the scans were taken
+  tau before their stamps) that best explains the aligned rotations between scans, from the
+  pairs whose rotation rate changes (the only pairs that tell tau apart); :func:`apply_time_offset`
+  reads the log's pose track at t - tau.
+
+All of it is array code; the alignment of every consecutive pair of a log is one compiled,
+vmapped call (in chunks).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from functools import partial
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .core.features import endpoints
+from .core.projective import align_companion
+from .core.windows import relative_poses
+from .log import LaserLog
+
+__all__ = [
+    "PoseRefinement", "align_consecutive", "refine_poses", "compose", "TimeOffset", "estimate_time_offset",
+    "apply_time_offset", "interpolate_poses", "prepare_log",
+]
+
+#: Corrections larger than these are taken for failures of the alignment (the odometry stays).
+MAX_CORRECTION_M = 0.5
+MAX_CORRECTION_RAD = 0.35
+_CHUNK = 256  # consecutive pairs aligned per compiled call
+
+
+class PoseRefinement(NamedTuple):
+    """What :func:`refine_poses` returns."""
+
+    poses: np.ndarray  # (n_scans, 3) refined laser poses (x_m, y_m, theta_rad)
+    increments: np.ndarray  # (n_scans - 1, 3) aligned increment of scan k+1 in scan k's frame
+    odometry_increments: np.ndarray  # (n_scans - 1, 3) the log's increments
+    aligned: np.ndarray  # (n_scans - 1,) bool: False where the odometry increment was kept
+
+
+@partial(jax.jit, static_argnames=("iterations", "search_beams"))
+def _align_batch(ranges_ref, valid_ref, ranges_nbr, valid_nbr, init, angles, kernel_m, gate_m, edge_max_m,
+                 edge_per_range, occlusion_margin_m, *, iterations, search_beams):
+    def one(r0, v0, r1, v1, p0):
+        q = endpoints(r0, angles, jnp.zeros((3,), r0.dtype))
+        return align_companion(q, v0, r1, v1, angles, p0, iterations=iterations, search_beams=search_beams,
+                               edge_max_m=edge_max_m, occlusion_margin_m=occlusion_margin_m, kernel_m=kernel_m,
+                               gate_m=gate_m, edge_per_range=edge_per_range)
+
+    return jax.vmap(one)(ranges_ref, valid_ref, ranges_nbr, valid_nbr, init)
+
+
+def align_consecutive(log: LaserLog, params, *, gap: int = 1, first: np.ndarray | None = None
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """Aligned poses (m, 3) of scan k + gap in scan k's frame, for every k of ``first`` (default
+    every scan that has a scan ``gap`` later), and the odometry's (same shape), float64.
+    ``params``: :class:`~dynslam_jax.Params` (the ``pose_*`` fields and the projective
+    matcher's)."""
+    first = np.arange(max(log.n_scans - gap, 0)) if first is None else np.asarray(first, np.int64)
+    if len(first) == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    odo = relative_poses(log.laser_poses, first, (first + gap)[:, None])[:, 0]
+    angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
+    chunk = min(_CHUNK, 1 << int(np.ceil(np.log2(len(first)))))  # a few shapes, not one per length
+    out = []
+    f32 = np.float32
+    for start in range(0, len(first), chunk):
+        part = np.arange(start, min(start + chunk, len(first)))
+        sel = np.concatenate([part, np.full(chunk - len(part), part[-1])])
+        k = first[sel]
+        res = _align_batch(
+            log.ranges_m[k], log.valid[k], log.ranges_m[k + gap], log.valid[k + gap], odo[sel].astype(f32),
+            angles, f32(params.pose_kernel_m), f32(params.gate_radius_m), f32(params.edge_max_m),
+            f32(params.edge_per_range), f32(params.occlusion_margin_m), iterations=params.pose_iterations,
+            search_beams=params.search_beams)
+        out.append(np.asarray(res, np.float64)[: len(part)])
+    return np.concatenate(out), odo
+
+
+def compose(pose: np.ndarray, inc: np.ndarray) -> np.ndarray:
+    """pose (3,) composed with an increment (3,) given in its frame."""
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    return np.array([pose[0] + c * inc[0] - s * inc[1], pose[1] + s * inc[0] + c * inc[1], pose[2] + inc[2]])
+
+
+def refine_poses(log: LaserLog, params) -> PoseRefinement:
+    """Laser poses whose increments align consecutive scans (see the module docstring)."""
+    aligned, odo = align_consecutive(log, params)
+    corr = aligned - odo
+    corr[:, 2] = np.angle(np.exp(1j * corr[:, 2]))
+    ok = (np.all(np.isfinite(aligned), axis=1) & (np.hypot(corr[:, 0], corr[:, 1]) <= MAX_CORRECTION_M)
+          & (np.abs(corr[:, 2]) <= MAX_CORRECTION_RAD))
+    inc = np.where(ok[:, None], aligned, odo)
+    poses = np.empty_like(log.laser_poses)
+    poses[0] = log.laser_poses[0]
+    for k in range(len(inc)):
+        poses[k + 1] = compose(poses[k], inc[k])
+    return PoseRefinement(poses, inc, odo, ok)
+
+
+# ------------------------------------------------------------------------------ time offset
+
+
+class TimeOffset(NamedTuple):
+    """What :func:`estimate_time_offset` returns."""
+
+    offset_s: float  # tau: the scans were taken this long before their stamps (0 if not found)
+    found: bool  # the rotations identify tau (enough pairs, a clear minimum inside the range)
+    cost_at_zero: float  # mean clipped heading residual (rad) of the chosen pairs with tau = 0
+    cost: float  # ... with tau = offset_s
+    pairs: int  # pairs of scans used
+
+
+def interpolate_poses(poses: np.ndarray, stamps: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """(len(t), 3) poses read from a track (stamps, poses) at times t by linear interpolation
+    (heading unwrapped; constant beyond the ends)."""
+    th = np.unwrap(poses[:, 2])
+    return np.stack([np.interp(t, stamps, poses[:, 0]), np.interp(t, stamps, poses[:, 1]),
+                     np.interp(t, stamps, th)], axis=1)
+
+
+def _heading_residual(log: LaserLog, pairs: np.ndarray, measured: np.ndarray, tau: float, clip: float) -> float:
+    q = interpolate_poses(log.laser_poses, log.stamps, log.stamps - tau)
+    pred = q[pairs[:, 1], 2] - q[pairs[:, 0], 2]
+    res = np.angle(np.exp(1j * (measured - pred)))
+    return float(np.mean(np.minimum(np.abs(res), clip)))
+
+
+def estimate_time_offset(log: LaserLog, params, *, max_offset_s: float = 0.3, gap: int = 4,
+                         max_pairs: int = 200, clip_rad: float = 0.05) -> TimeOffset:
+    """The laser-odometry time offset tau that best explains the aligned rotations.
+
+    With stamps t_k and odometry headings th(t), a scan taken at t_k - tau sees the rotation
+    th(t_b - tau) - th(t_a - tau) between scans a and b. For a constant rotation rate tau
+    changes nothing, so the ``max_pairs`` pairs (a, a + ``gap``) whose rate changes most are
+    aligned (:func:`align_consecutive` with that gap) and tau is the grid point in
+    [-max_offset_s, max_offset_s] (in units of the stamps) with the least mean clipped heading
+    residual. ``found`` is False (and tau 0) when the log never changes its rotation rate
+    (fewer than 20 usable pairs) or the minimum lies on the edge of the range.
+    """
+    n = log.n_scans
+    none = TimeOffset(0.0, False, float("nan"), float("nan"), 0)
+    if n <= gap + 4:
+        return none
+    t, th = log.stamps, np.unwrap(log.laser_poses[:, 2])
+    k = np.arange(n)
+    a, b = np.clip(k - 2, 0, n - 1), np.clip(k + 2, 0, n - 1)
+    rate = (th[b] - th[a]) / np.maximum(t[b] - t[a], 1e-9)
+    first = np.arange(n - gap)
+    change = np.abs(rate[first + gap] - rate[first])
+    order = first[np.argsort(-change)]
+    order = order[change[order] > 0.05 * max(np.max(np.abs(rate)), 1e-9)][:max_pairs]
+    if len(order) < 20:
+        return none
+    aligned, odo = align_consecutive(log, params, gap=gap, first=order)
+    ok = np.all(np.isfinite(aligned), axis=1) & (np.abs(np.angle(np.exp(1j * (aligned[:, 2] - odo[:, 2]))))
+                                                  <= MAX_CORRECTION_RAD)
+    order, aligned = order[ok], aligned[ok]
+    if len(order) < 20:
+        return none
+    pairs = np.stack([order, order + gap], axis=1)
+    # the aligned heading of b in a's frame, unwrapped next to the odometry's
+    measured = odo[ok, 2] + np.angle(np.exp(1j * (aligned[:, 2] - odo[ok, 2])))
+    taus = np.linspace(-max_offset_s, max_offset_s, 121)
+    costs = np.array([_heading_residual(log, pairs, measured, tau, clip_rad) for tau in taus])
+    i = int(np.argmin(costs))
+    zero = _heading_residual(log, pairs, measured, 0.0, clip_rad)
+    if i in (0, len(taus) - 1):
+        return TimeOffset(0.0, False, zero, zero, len(order))
+    # refine on a finer grid around the minimum
+    fine = np.linspace(taus[i - 1], taus[i + 1], 41)
+    fc = np.array([_heading_residual(log, pairs, measured, tau, clip_rad) for tau in fine])
+    j = int(np.argmin(fc))
+    return TimeOffset(float(fine[j]), True, zero, float(fc[j]), len(order))
+
+
+def apply_time_offset(log: LaserLog, offset_s: float) -> LaserLog:
+    """The log with each scan's laser pose read from its own pose track at t - offset_s."""
+    if offset_s == 0.0:
+        return log
+    poses = interpolate_poses(log.laser_poses, log.stamps, log.stamps - offset_s)
+    return dataclasses.replace(log, laser_poses=poses)
+
+
+def prepare_log(log: LaserLog, params) -> LaserLog:
+    """The log with the poses the classifier should use: ``laser_time_offset_s`` applied, then
+    ``pose_refinement`` ('odometry': as they are; 'scan_to_scan': :func:`refine_poses`)."""
+    log = apply_time_offset(log, float(params.laser_time_offset_s))
+    if params.pose_refinement == "scan_to_scan" and log.n_scans >= 2:
+        log = dataclasses.replace(log, laser_poses=refine_poses(log, params).poses)
+    return log
