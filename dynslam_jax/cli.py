@@ -527,47 +527,58 @@ def sweep_command(
 @app.command()
 def tune(
     output: Path = typer.Option(..., "--output", "-o", help="JSON config to write (for dynslam classify --config)."),
-    scenes: str = typer.Option("crowd,street,stop_and_go,follow,office,corridor", help="Training scene families, comma separated."),
-    seeds: str = typer.Option("1", help="Training seeds, comma separated."),
-    names: str = typer.Option("gate_radius_m,delta0_m,delta_per_m,sigma_min,init_threshold",
-                              help="Parameters to tune, comma separated."),
-    steps: int = typer.Option(80, help="Adam steps."),
-    batch: int = typer.Option(16, help="Windows per step."),
-    lr: float = typer.Option(0.05, help="Adam learning rate (on log-parameters)."),
-    config: Optional[Path] = typer.Option(None, "--config", "-c", help="Starting parameters (JSON or TOML)."),
+    scenes: str = typer.Option("", help="Training scene families, comma separated (default: every family of "
+                                        "dynslam simulate --list)."),
+    seeds: str = typer.Option("1,2", help="Training seeds, comma separated (keep 11 and up for held-back scoring)."),
+    names: str = typer.Option("", help="Parameters to tune, comma separated (default: those of the start's "
+                                       "association; see the README, Tuning)."),
+    start: str = typer.Option("defaults", help="Numeric start: 'defaults' (the shipped defaults) or 'paper' "
+                                             "(the default pipeline with the paper's values and energy)."),
+    steps: int = typer.Option(200, help="Adam steps."),
+    batch: int = typer.Option(32, help="Windows per step."),
+    lr: float = typer.Option(0.1, help="Adam learning rate (on log-parameters)."),
+    every: int = typer.Option(2, help="Use every N-th window of each training scene."),
+    config: Optional[Path] = typer.Option(None, "--config", "-c", help="Starting parameters (JSON or TOML), "
+                                                                        "instead of --start."),
     seed: int = typer.Option(0, help="Seed of the batch sampling."),
 ) -> None:
     """Tune numeric parameters by gradient descent on labelled synthetic scenes.
 
-    A differentiable surrogate of the classifier (soft gating and thresholds, mean-field
-    marginals with implicit gradients) is fitted to the true labels with Adam.
+    A differentiable surrogate of the classifier -- the same features and energy, the solver
+    replaced by mean-field marginals with implicit gradients -- is fitted to the true labels with
+    Adam. The written config is complete: `dynslam classify --config` runs it as it was tuned.
 
     [bold]Example[/bold]
 
-      dynslam tune -o tuned.json --steps 80 && dynslam classify run.log -o run.npz --config tuned.json
+      dynslam tune -o tuned.json --start paper --steps 200 && dynslam classify run.log -o run.npz --config tuned.json
     """
     import math
 
-    from .errors import DynslamError
     from .config import Params
+    from .errors import DynslamError
     from .io.atomic import check_writable
-    from .tune import scene_windows, tune as run_tune, write_params
+    from .sim import SCENES
+    from .tune import paper_start, scene_windows, tune as run_tune, tuned_names, write_params
 
-    if steps < 0 or batch < 1 or not (math.isfinite(lr) and lr > 0):
-        _fail(f"--steps {steps}, --batch {batch}, --lr {lr:g}: expected steps >= 0, batch >= 1 and a finite lr > 0")
+    if steps < 0 or batch < 1 or every < 1 or not (math.isfinite(lr) and lr > 0):
+        _fail(f"--steps {steps}, --batch {batch}, --every {every}, --lr {lr:g}: expected steps >= 0, batch >= 1, "
+              f"every >= 1 and a finite lr > 0")
+    if start not in ("defaults", "paper"):
+        _fail(f"--start {start!r}: expected 'defaults' or 'paper'")
     try:
         check_writable(output)
-        # the surrogate models the paper's nearest-endpoint association: tune that configuration
-        base = _params(config, {}, default=Params.paper())
+        base = _params(config, {}) if config else (paper_start() if start == "paper" else Params())
         seed_list = [int(s) for s in seeds.split(",") if s.strip()]
-        scene_list = [s.strip() for s in scenes.split(",") if s.strip()]
-        name_list = tuple(n.strip() for n in names.split(",") if n.strip())
-        train = scene_windows(scene_list, seed_list, base.window)
-        typer.echo(f"training on {len(train.dist)} windows of {', '.join(scene_list)} (seeds {seeds})")
-        every = max(steps // 10, 1)
+        scene_list = [s.strip() for s in scenes.split(",") if s.strip()] or list(SCENES)
+        name_list = tuple(n.strip() for n in names.split(",") if n.strip()) or tuned_names(base)
+        train = scene_windows(scene_list, seed_list, base, every=every)
+        n_windows = sum(len(g.dist) for g in train)
+        typer.echo(f"training on {n_windows} windows of {', '.join(scene_list)} (seeds {seeds}), "
+                   f"{base.association} association, tuning {', '.join(name_list)}")
+        every_step = max(steps // 10, 1)
         result = run_tune(train, base, names=name_list, steps=steps, batch=batch, lr=lr, seed=seed,
                           callback=lambda k, loss, v: (_check_interrupted(), typer.echo(f"step {k + 1:4d}  loss {loss:.4f}")
-                                                       if (k + 1) % every == 0 else None))
+                                                       if (k + 1) % every_step == 0 else None))
         write_params(output, result.params)
     except ValueError as err:
         _fail(f"expected comma-separated integers for --seeds: {err}")
@@ -575,7 +586,10 @@ def tune(
         _fail(str(err))
     for n in name_list:
         typer.echo(f"{n}: {getattr(base, n):g} -> {getattr(result.params, n):.6g}")
-    typer.echo(f"config: {output}")
+    typer.echo(f"wrote {output}: the {base.association} pipeline with the tuned values (every other parameter as "
+               f"the start); `dynslam classify --config {output}` uses it")
+
+
 # ------------------------------------------------------------------------------ map
 
 

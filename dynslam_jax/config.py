@@ -235,7 +235,9 @@ class Params:
         static=False,
     )
     solver: str = _field(
-        "seeded", "energy minimiser, one of dynslam_jax.SOLVERS (README, Solvers: why seeded)", static=True
+        "seeded", "energy minimiser, one of dynslam_jax.SOLVERS (README, Solvers: why seeded), or a baseline "
+        "of dynslam_jax.BASELINES (e.g. 'threshold': the initial labels alone, what the energy adds "
+        "over them)", static=True
     )
     static_group: str = _field(
         "displacement",
@@ -379,10 +381,11 @@ class Params:
             if not ok:
                 raise ConfigError(f"parameter {name}={getattr(self, name)!r} is out of range")
         # Solvers register themselves on import; validate lazily to avoid an import cycle.
-        from .solvers import SOLVERS
+        from .solvers import BASELINES, SOLVERS
 
-        if self.solver not in SOLVERS:
-            raise ConfigError(f"parameter solver={self.solver!r}: expected one of {SOLVERS}")
+        if self.solver not in SOLVERS + BASELINES:
+            raise ConfigError(f"parameter solver={self.solver!r}: expected a minimiser, one of {SOLVERS}, "
+                              f"or a baseline, one of {BASELINES}")
 
     # -- views --------------------------------------------------------------------------------
     @classmethod

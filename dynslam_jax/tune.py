@@ -57,7 +57,7 @@ from .log import LaserLog
 __all__ = [
     "TrainWindows", "Softness", "TUNABLE", "DEFAULT_TUNED", "PAPER_TUNED", "prepare_windows", "concat_windows",
     "soft_dynamic", "scene_windows", "write_params", "batch_loss", "tune", "TuneResult", "to_theta", "from_theta",
-    "loss_surface", "agreement", "hard_labels", "tuned_names",
+    "loss_surface", "agreement", "hard_labels", "tuned_names", "group_windows", "paper_start",
 ]
 
 DIST_CLIP_M = 10.0  # distances beyond this are "no match" whatever the gate (keeps d finite)
@@ -88,6 +88,18 @@ DEFAULT_TUNED = ("delta0_m", "delta_per_range", "delta_per_turn", "gate_radius_m
                  "pair_weight", "field_weight", "smooth_weight", "smooth_radius_m")
 #: ... and with the nearest-endpoint association (the paper's), whose other terms it lacks.
 PAPER_TUNED = ("gate_radius_m", "delta0_m", "delta_per_m", "sigma_min", "init_threshold")
+
+
+def paper_start(params: Params | None = None) -> Params:
+    """The default pipeline (association, windows, poses, solver) with the paper's numeric
+    values: delta 5 cm + 1 cm per metre travelled, no growth with range or turn, 1 m gate,
+    threshold 1, the pairwise term alone (field and coherence at zero). ``dynslam tune --start
+    paper`` starts here."""
+    base = params or Params()
+    ref = Params.paper()
+    return base.replace(delta0_m=ref.delta0_m, delta_per_m=ref.delta_per_m, delta_per_range=0.0, delta_per_turn=0.0,
+                        gate_radius_m=ref.gate_radius_m, sigma_min=ref.sigma_min, init_threshold=ref.init_threshold,
+                        pair_weight=1.0, field_weight=0.0, smooth_weight=0.0)
 
 
 def tuned_names(params: Params) -> tuple[str, ...]:
@@ -329,7 +341,7 @@ class TuneResult(NamedTuple):
 
 
 def tune(
-    train: TrainWindows,
+    train: TrainWindows | list[TrainWindows],
     params: Params | None = None,
     *,
     names: tuple[str, ...] | None = None,
@@ -343,11 +355,17 @@ def tune(
     """Adam on the surrogate's loss over random batches of ``batch`` training windows.
 
     ``train`` must come from :func:`prepare_windows` with the same association options as
-    ``params`` (default: the defaults). ``names`` default to :func:`tuned_names`.
-    ``callback(step, loss, values)`` is called after each step (for progress). Returns the
-    parameters of the last step.
+    ``params`` (default: the defaults); a list holds groups of windows of different shapes
+    (sensors with other beam counts, other window lengths): each step draws its batch from one
+    group, in turn, with probability proportional to the group's size. ``names`` default to
+    :func:`tuned_names`. ``callback(step, loss, values)`` is called after each step (for
+    progress). Returns the parameters of the last step.
     """
     params = params or Params()
+    groups = [train] if isinstance(train, TrainWindows) else list(train)
+    groups = [g for g in groups if len(g.dist)]
+    if not groups:
+        raise ConfigError("no training windows")
     names = tuple(tuned_names(params) if names is None else names)
     unknown = set(names) - set(TUNABLE)
     if unknown:
@@ -365,12 +383,13 @@ def tune(
         return optax.apply_updates(theta, updates), state, loss
 
     rng = np.random.default_rng(seed)
-    n = len(train.dist)
+    sizes = np.array([len(g.dist) for g in groups], np.float64)
     losses = []
     history = {k: [float(v)] for k, v in from_theta(theta).items()}
     for k in range(steps):
-        idx = rng.choice(n, size=min(batch, n), replace=False)
-        b = tuple(jnp.asarray(a[idx]) for a in train)
+        g = groups[int(rng.choice(len(groups), p=sizes / sizes.sum()))]
+        idx = rng.choice(len(g.dist), size=min(batch, len(g.dist)), replace=False)
+        b = tuple(jnp.asarray(a[idx]) for a in g)
         theta, state, loss = step(theta, state, b)
         losses.append(float(loss))
         for name, v in from_theta(theta).items():
@@ -381,18 +400,28 @@ def tune(
     return TuneResult(params.replace(**final), np.array(losses), {k: np.array(v) for k, v in history.items()})
 
 
-def scene_windows(scenes: list[str], seeds: list[int], params: Params | int | None = None) -> TrainWindows:
+def group_windows(parts: list[TrainWindows]) -> list[TrainWindows]:
+    """Windows grouped by shape (window length, beams): one :class:`TrainWindows` per shape."""
+    by_shape: dict = {}
+    for p in parts:
+        by_shape.setdefault(p.dist.shape[1:], []).append(p)
+    return [concat_windows(v) for _, v in sorted(by_shape.items())]
+
+
+def scene_windows(scenes: list[str], seeds: list[int], params: Params | int | None = None, *,
+                  every: int = 1) -> list[TrainWindows]:
     """Training windows of the simulated scene families ``scenes`` with each of ``seeds``, as
-    :func:`prepare_windows` forms them with ``params``. Scenes whose beam count differs from the
-    first are refused (windows are batched together)."""
+    :func:`prepare_windows` forms them with ``params`` (every ``every``-th window), grouped by
+    shape (:func:`group_windows`)."""
     from .sim import make_scene
 
     parts = []
     for name in scenes:
         for seed in seeds:
             sc = make_scene(name, seed)
-            parts.append(prepare_windows(sc.log, sc.truth, params))
-    return concat_windows(parts)
+            w = prepare_windows(sc.log, sc.truth, params)
+            parts.append(TrainWindows(*(a[::every] for a in w)))
+    return group_windows(parts)
 
 
 def write_params(path, params: Params) -> None:

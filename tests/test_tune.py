@@ -1,4 +1,4 @@
-"""The differentiable surrogate: implicit gradients, agreement with the hard features, tuning."""
+"""The differentiable surrogate: implicit gradients, agreement with the hard classifier, tuning."""
 
 import jax
 import jax.numpy as jnp
@@ -7,11 +7,14 @@ from typer.testing import CliRunner
 
 from dynslam_jax._implicit import fixed_point
 from dynslam_jax.config import Params
-from dynslam_jax.core.features import point_features
 from dynslam_jax.sim import make_scene
 from dynslam_jax.tune import (
-    Softness, TUNABLE, _values, batch_loss, prepare_windows, soft_features, to_theta, tune, write_params,
+    Softness, TUNABLE, TrainWindows, agreement, batch_loss, group_windows, hard_labels, paper_start, prepare_windows,
+    to_theta, tune, write_params,
 )
+
+# a small default-pipeline configuration with every term of the energy switched on
+SMALL = Params(window=6, field_weight=1.0, smooth_weight=0.5, delta_per_turn=0.05)
 
 
 def test_fixed_point_gradient_of_a_known_equation():
@@ -27,18 +30,47 @@ def test_fixed_point_gradient_of_a_known_equation():
     np.testing.assert_allclose(jax.grad(solve)(a, True), expected, rtol=1e-3)
 
 
-def _small_batch(n_windows=6):
-    sc = make_scene("stop_and_go", 1, n_scans=30, n_beams=40)
-    w = prepare_windows(sc.log, sc.truth, 5)
-    idx = np.linspace(0, len(w.dist) - 1, n_windows).astype(int)
-    return tuple(jnp.asarray(a[idx]) for a in w), w
+def _windows(params=SMALL, family="office", n_scans=30, n_beams=60):
+    sc = make_scene(family, 1, n_scans=n_scans, n_beams=n_beams)
+    return prepare_windows(sc.log, sc.truth, params), sc
+
+
+def _pick(w: TrainWindows, idx) -> tuple:
+    return tuple(jnp.asarray(a[idx]) for a in w)
+
+
+def test_cached_association_gives_the_classifiers_features():
+    """The tuner's windows (association computed once) give exactly the features the pipeline
+    computes for the same windows."""
+    from dynslam_jax.core.projective import WindowMatches, match_features, projective_features
+    from dynslam_jax.core.windows import gather_windows, window_indices
+    from dynslam_jax.poses import prepare_log
+
+    params = SMALL.replace(pose_refinement="scan_to_scan")
+    w, sc = _windows(params)
+    log = prepare_log(sc.log, params)
+    ref, nbr = window_indices(log.n_scans, params.window, params.window_placement)
+    b = gather_windows(log, ref, nbr)
+    angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
+    num = params.numeric()
+    for k in (0, 9, 25):
+        hard = projective_features(*(jnp.asarray(a[k]) for a in b), angles, num, search_beams=params.search_beams,
+                                   align_iterations=0)
+        m = WindowMatches(jnp.asarray(w.dist[k]), jnp.asarray(w.observed[k]), jnp.asarray(w.turned[k]),
+                          jnp.asarray(w.points[k]))
+        cached = match_features(m, jnp.asarray(w.valid[k]), jnp.asarray(w.travelled_m[k]), num)
+        np.testing.assert_array_equal(np.asarray(cached.player), np.asarray(hard.player))
+        np.testing.assert_allclose(np.asarray(cached.d), np.asarray(hard.d), rtol=1e-3, atol=1e-4)  # float32 fusion order
+        np.testing.assert_allclose(np.asarray(cached.propensity), np.asarray(hard.propensity), rtol=1e-3, atol=1e-4)
+        np.testing.assert_array_equal(w.truth[k], sc.truth[k])
 
 
 def test_implicit_gradient_matches_finite_differences_and_unrolling():
-    batch, _ = _small_batch(3)
-    params = Params(window=5, mf_temperature=1.5, gate_radius_m=0.8, delta0_m=0.1, init_threshold=2.0)
-    soft = Softness(gate_m=0.1, threshold=0.5, max_iter=150, damping=0.6)
-    names = ("gate_radius_m", "delta0_m", "init_threshold", "mf_prior")
+    w, _ = _windows()
+    batch = _pick(w, np.array([3, 12, 20]))
+    params = SMALL.replace(mf_temperature=0.5)
+    soft = Softness(threshold=0.5, max_iter=200, damping=0.6)
+    names = ("delta0_m", "init_threshold", "field_weight", "smooth_weight", "pair_weight")
     theta = to_theta(params, names)
 
     loss = jax.jit(lambda th: batch_loss(th, batch, params, soft))
@@ -46,67 +78,63 @@ def test_implicit_gradient_matches_finite_differences_and_unrolling():
     g_unrolled = jax.jit(jax.grad(lambda th: batch_loss(th, batch, params, soft, implicit=False)))(theta)
     for n in names:
         h = 1e-2
-        plus = dict(theta, **{n: theta[n] + h})
-        minus = dict(theta, **{n: theta[n] - h})
-        fd = (loss(plus) - loss(minus)) / (2 * h)
+        fd = (loss(dict(theta, **{n: theta[n] + h})) - loss(dict(theta, **{n: theta[n] - h}))) / (2 * h)
         assert abs(float(g[n]) - float(fd)) < 0.05 * abs(float(fd)) + 1e-3, (n, g[n], fd)
         assert abs(float(g[n]) - float(g_unrolled[n])) < 0.01 * abs(float(g_unrolled[n])) + 1e-4, n
-    assert any(abs(float(g[n])) > 1e-3 for n in names)  # the check is not vacuous
+    assert sum(abs(float(g[n])) > 1e-3 for n in names) >= 3  # the check is not vacuous
 
 
-def test_soft_features_approach_the_hard_ones():
-    _, w = _small_batch()
-    sc = make_scene("stop_and_go", 1, n_scans=30, n_beams=40)
-    params = Params(window=5)
-    soft = Softness(gate_m=1e-4, size=1e-3)
-    vals = _values(params, {})
-    from dynslam_jax.core.features import endpoints
-    from dynslam_jax.core.windows import gather_windows, window_indices
-
-    ref, nbr = window_indices(sc.log.n_scans, 5)
-    b = gather_windows(sc.log, ref, nbr)
-    angles = jnp.asarray(sc.log.beam_angles_rad, jnp.float32)
-    for k in (0, 7, 20):
-        q = endpoints(jnp.asarray(b.ranges_ref[k]), angles, jnp.zeros(3))
-        p = endpoints(jnp.asarray(b.ranges_nbr[k]), angles, jnp.asarray(b.rel_pose[k]))
-        hard = jax.jit(point_features)(q, jnp.asarray(b.valid_ref[k]), p, jnp.asarray(b.valid_nbr[k]),
-                              jnp.asarray(b.travelled_m[k]), params.numeric())
-        f = jax.jit(soft_features, static_argnums=4)(jnp.asarray(w.dist[k]), jnp.asarray(w.valid[k]), jnp.asarray(w.travelled_m[k]), vals, soft)
-        close = np.abs(np.asarray(w.dist[k]) - params.gate_radius_m).min(axis=0) > 1e-3  # not on the gate
-        np.testing.assert_array_equal((np.asarray(f.weight) > 0.5)[close], np.asarray(hard.player)[close])
-        pl = np.asarray(hard.player) & close
-        np.testing.assert_allclose(np.asarray(f.d)[:, pl], np.asarray(hard.d)[:, pl], rtol=1e-4, atol=1e-4)
-        np.testing.assert_allclose(np.asarray(f.sizes)[pl], np.asarray(hard.sizes)[pl], rtol=2e-2)
+def test_surrogate_agrees_with_the_hard_classifier_at_low_temperature():
+    w, _ = _windows(n_scans=40)
+    for params in (SMALL, SMALL.replace(field_weight=0.0, smooth_weight=0.0)):
+        cold = agreement(w, params.replace(mf_temperature=0.05), Softness(max_iter=200))
+        assert cold >= 0.97, (params.field_weight, cold)
+    # ... and the agreement is about the labels that matter: the moving beams
+    hard = hard_labels(w, SMALL)
+    assert np.mean(hard[w.truth == 1] == 1) > 0.8
 
 
 def test_a_few_adam_steps_lower_the_loss(tmp_path):
-    _, w = _small_batch()
-    params = Params.paper(window=5)
-    full = tuple(jnp.asarray(a) for a in w)
+    w, _ = _windows()
+    start = paper_start(SMALL)
+    full = _pick(w, np.arange(len(w.dist)))
+    names = ("delta0_m", "init_threshold", "field_weight", "smooth_weight")
     loss = jax.jit(lambda th, p: batch_loss(th, full, p, Softness()), static_argnums=1)
-    names = ("gate_radius_m", "delta0_m", "delta_per_m", "sigma_min", "init_threshold")
-    before = float(loss(to_theta(params, names), params))
-    res = tune(w, params, steps=6, batch=len(w.dist), lr=0.1)
-    after = float(loss(to_theta(res.params, names), params.replace(**{n: getattr(res.params, n) for n in names})))
+    before = float(loss(to_theta(start, names), start))
+    res = tune(w, start, names=names, steps=8, batch=len(w.dist), lr=0.1)
+    tuned = start.replace(**{n: getattr(res.params, n) for n in names})
+    after = float(loss(to_theta(tuned, names), tuned))
     assert after < before
-    assert res.losses.shape == (6,) and res.losses[-1] < res.losses[0]
+    assert res.losses.shape == (8,) and res.losses[-1] < res.losses[0]
+    assert res.params.field_weight > start.field_weight  # the field is switched on from zero
     path = tmp_path / "tuned.json"
     write_params(path, res.params)
     assert Params.from_file(path) == res.params
     assert set(TUNABLE) >= set(res.values)
 
 
+def test_windows_of_several_sensors_train_in_groups():
+    a, _ = _windows(n_beams=60)
+    b, _ = _windows(n_beams=90, family="crowd")
+    groups = group_windows([a, b, a])
+    assert [g.dist.shape[2] for g in groups] == [60, 90] and len(groups[0].dist) == 2 * len(a.dist)
+    res = tune(groups, SMALL, names=("delta0_m",), steps=4, batch=8, lr=0.05)
+    assert np.isfinite(res.losses).all() and res.params.delta0_m != SMALL.delta0_m
+
+
 def test_tune_command_writes_a_config_classify_reads(tmp_path):
     runner = CliRunner()
     out = tmp_path / "t.json"
     base = tmp_path / "base.json"
-    base.write_text('{"window": 5}')
+    base.write_text('{"window": 5, "smooth_weight": 0.5}')
     res = runner.invoke(app_(), ["tune", "-o", str(out), "--scenes", "follow", "--steps", "2", "--batch", "4",
-                                 "--config", str(base), "--names", "delta0_m,init_threshold"])
+                                 "--every", "8", "--config", str(base), "--names", "delta0_m,init_threshold"])
     assert res.exit_code == 0, res.output
     p = Params.from_file(out)
-    assert p.window == 5 and p.delta0_m != Params().delta0_m
-    res = runner.invoke(app_(), ["tune", "-o", str(out), "--names", "window", "--steps", "1", "--scenes", "follow"])
+    assert p.window == 5 and p.smooth_weight == 0.5 and p.delta0_m != Params().delta0_m
+    assert "projective" in res.output and str(out) in res.output
+    res = runner.invoke(app_(), ["tune", "-o", str(out), "--names", "window", "--steps", "1", "--scenes", "follow",
+                                 "--every", "8"])
     assert res.exit_code == 1 and "cannot tune" in res.output
 
 
