@@ -21,9 +21,51 @@ app = typer.Typer(
 )
 
 
+def _error(message: str, bar=None) -> None:
+    """Print ``error: message`` on standard error (results and summaries go to standard output).
+
+    ``bar``: a rich Progress that may be live. Its console is standard output, so the line is
+    not printed through it (nor through ``print(file=sys.stderr)``, which rich redirects into
+    that console while the bar is live); the bar is lifted for the line and drawn again below
+    it, so that on a terminal the line does not run into the bar.
+    """
+    live = getattr(bar, "live", None)
+    if live is None or not live.is_started:
+        typer.echo(f"error: {message}", err=True)
+        return
+    transient, overflow = live.transient, live.vertical_overflow
+    live.transient = True  # so that stop() erases the bar
+    live.stop()
+    live.transient, live.vertical_overflow = transient, overflow
+    try:
+        typer.echo(f"error: {message}", err=True)
+    finally:
+        live.start(refresh=True)
+
+
 def _fail(message: str) -> None:
-    typer.echo(f"error: {message}", err=True)
+    _error(message)
     raise typer.Exit(1)
+
+
+def _check_output(path: Path, *, directory: bool = False) -> None:
+    """The output rule of every command, applied before any work (fails with one line).
+
+    A file's directory must exist. An output that is itself a directory (``map``, ``simulate``,
+    ``demo``, ``classify`` of several logs) may be created, but not its missing parents: a typo
+    in a path gives an error, not a tree of new directories. Either must be writable.
+    """
+    from .errors import DynslamError, OutputError
+    from .io.atomic import check_writable
+
+    try:
+        check_writable(path, directory=directory)  # a file in the way, no permission
+        parent = path.parent if str(path.parent) else Path(".")
+        if directory and not path.exists() and not parent.is_dir():
+            raise OutputError(f"{path}: the directory {parent} does not exist; expected an existing directory "
+                              f"to create {path.name} in (missing parents are not created)")
+    except DynslamError as err:
+        _fail(str(err))
 
 
 def _params(config: Optional[Path], flags: dict[str, Any], *, default=None):
@@ -50,20 +92,12 @@ def _classify_impl(logs: list[Path], output: Path, config: Optional[Path], quiet
     if len(paths) > 1 or many:
         if output.exists() and not output.is_dir():
             _fail(f"{output}: with several logs the output must be a directory")
-        try:
-            output.mkdir(parents=True, exist_ok=True)
-        except OSError as err:
-            _fail(f"{output}: cannot create the output directory ({err.strerror})")
+        _check_output(output, directory=True)
         _classify_many(paths, output, params, quiet, jobs, ray, ray_address, force)
         return
     if output.is_dir():
         _fail(f"{output}: is a directory; for one log the output is an .npz or .mcap file")
-    from .io.atomic import check_writable
-
-    try:
-        check_writable(output)  # before the work, not after it
-    except DynslamError as err:
-        _fail(str(err))
+    _check_output(output)  # before the work, not after it
     if any(r.status == "failed" for r in _classify_here(paths, [output], params, quiet)):
         raise typer.Exit(1)
 
@@ -93,8 +127,8 @@ def _classify_here(paths: list[Path], targets: list[Path], params, quiet: bool) 
             except DynslamError as err:
                 results.append(LogResult(str(path), str(target), "failed", seconds=time.perf_counter() - t0,
                                          error=str(err)))
-                bar.console.print(f"error: {err}", markup=False, highlight=False, soft_wrap=True)
                 bar.remove_task(task)
+                _error(str(err), bar)
                 continue
             lab = result.labels
             dyn, ret = int((lab == 1).sum()), int((lab >= 0).sum())
@@ -124,6 +158,10 @@ def _classify_many(paths: list[Path], output: Path, params, quiet: bool, jobs: O
         if t in stems:
             _fail(f"{p} and {stems[t]} would both write {t}; give logs with distinct names")
         stems[t] = p
+    try:
+        output.mkdir(exist_ok=True)  # _check_output has seen its parent
+    except OSError as err:
+        _fail(f"{output}: cannot create the output directory ({err.strerror})")
     results, todo = [], []
     for p, t in zip(paths, targets):
         if not force and is_finished(t, params):
@@ -135,7 +173,7 @@ def _classify_many(paths: list[Path], output: Path, params, quiet: bool, jobs: O
 
     def report(r) -> None:
         if r.status == "failed":
-            console.print(f"error: {r.error}", markup=False)
+            _error(r.error)
         else:
             console.print(_done_line(Path(r.path).name, r.scans, r.dynamic / max(r.returns, 1), r.seconds, r.target),
                           markup=False)
@@ -275,11 +313,10 @@ def convert(
     """
     from .errors import DynslamError
     from .io import read_log, write_log
-    from .io.atomic import check_writable
     from .io.mcap import write_mcap_log
 
+    _check_output(output)
     try:
-        check_writable(output)
         data = read_log(log, max_range_m=max_range_m, min_range_m=min_range_m,
                         scan_topic=scan_topic, odom_topic=odom_topic)
         if output.suffix.lower() == ".mcap":
@@ -310,12 +347,9 @@ def demo(
     from .sim import demo_scene
     from .viz import plot_labels
 
-    from .io.atomic import all_or_nothing, check_writable
+    from .io.atomic import all_or_nothing
 
-    try:
-        check_writable(output, directory=True)
-    except DynslamError as err:
-        _fail(str(err))
+    _check_output(output, directory=True)
     scene = demo_scene(seed=seed)
     params = Params()
     t0 = time.perf_counter()
@@ -382,11 +416,9 @@ def simulate(
         return
     if scene is None or output is None:
         _fail("expected a SCENE and --output DIR (or --list)")
-    from .io.atomic import check_writable
-
     overrides = _key_values(set_)
+    _check_output(output, directory=True)
     try:
-        check_writable(output, directory=True)
         sc = make_scene(scene, seed, **overrides)
         stem = f"{scene}-seed{seed}"
         paths = write_scene(sc, output, stem, {"scene": scene, "seed": seed, "overrides": overrides, "truth": True})
@@ -482,6 +514,7 @@ def sweep_command(
         return
     if not logs or output is None or not grid:
         _fail("expected LOG..., --grid NAME=LO:HI:N and --output OUT.csv (or --list)")
+    _check_output(output)  # OUT.json and OUT.png go beside it
     try:
         base = _params(config, {})
         if set_:
@@ -550,13 +583,12 @@ def tune(
 
     from .errors import DynslamError
     from .config import Params
-    from .io.atomic import check_writable
     from .tune import scene_windows, tune as run_tune, write_params
 
     if steps < 0 or batch < 1 or not (math.isfinite(lr) and lr > 0):
         _fail(f"--steps {steps}, --batch {batch}, --lr {lr:g}: expected steps >= 0, batch >= 1 and a finite lr > 0")
+    _check_output(output)
     try:
-        check_writable(output)
         # the surrogate models the paper's nearest-endpoint association: tune that configuration
         base = _params(config, {}, default=Params.paper())
         seed_list = [int(s) for s in seeds.split(",") if s.strip()]
@@ -604,13 +636,12 @@ def map_command(
 
     from .errors import DynslamError, InputError
     from .io import read_labels, read_log
-    from .io.atomic import check_writable
     from .mapping.odometry import BACKENDS
 
     if odometry not in BACKENDS:
         _fail(f"--odometry {odometry!r}: expected one of {', '.join(BACKENDS)}")
+    _check_output(output, directory=True)
     try:
-        check_writable(output, directory=True)
         params = _params(config, {})
         log = read_log(log_path, max_range_m=params.max_range_m, min_range_m=params.min_range_m)
         lab = None

@@ -23,7 +23,7 @@ import numpy as np
 
 from .config import NUMERIC_UNITS, NumericParams, Params
 from .errors import ConfigError, InputError
-from .io.atomic import atomic_path
+from .io.atomic import all_or_nothing, atomic_path
 from .log import LaserLog
 from .metrics import score
 
@@ -182,8 +182,13 @@ def _none_for_nan(v):
 def write_sweep(result: SweepResult, path: str | Path, params: Params) -> list[Path]:
     """Write the CSV ``path`` (one row per grid point), a JSON beside it (``.json``: the grid,
     the base parameters, the logs and the rows) and, for a 2-D grid, a heatmap ``.png`` of AA
-    (labelled) or the dynamic share. Each file is written atomically. Returns the paths."""
+    (labelled) or the dynamic share. The files appear together or not at all. Returns the paths."""
     path = Path(path)
+    with all_or_nothing():  # the CSV, JSON and picture appear together or not at all
+        return _write_sweep_files(result, path, params)
+
+
+def _write_sweep_files(result: SweepResult, path: Path, params: Params) -> list[Path]:
     fields = list(result.rows[0])
     with atomic_path(path, suffix=".csv") as tmp:
         with open(tmp, "w", newline="") as fh:

@@ -46,12 +46,19 @@ def _files(d: Path) -> set[str]:
     return {str(p.relative_to(d)) for p in d.rglob("*")}
 
 
+def _error_lines(result) -> list[str]:
+    """The ``error:`` lines of a CliRunner result, checked to be on standard error only."""
+    assert "error:" not in result.stdout, f"an error on standard output: {result.stdout!r}"
+    return [line for line in result.stderr.splitlines() if line.startswith("error:")]
+
+
 def assert_clean_failure(result, needles: list[str], directory: Path, before: set[str]) -> str:
-    """Exit 1 via a known error, one ``error:`` line holding every needle, nothing written."""
+    """Exit 1 via a known error, one ``error:`` line (on standard error, none on standard
+    output) holding every needle, nothing written."""
     assert result.exit_code == 1, result.output
     assert isinstance(result.exception, SystemExit), repr(result.exception)  # not a crash
     assert "Traceback" not in result.output
-    errors = [line for line in result.output.splitlines() if line.startswith("error:")]
+    errors = _error_lines(result)
     assert len(errors) == 1, result.output
     for needle in needles:
         assert needle in errors[0], (needle, errors[0])
@@ -224,28 +231,59 @@ def _output_cases(tmp_path: Path) -> dict[str, tuple[Path, str]]:
 
 
 @pytest.mark.parametrize("case", ["missing_dir", "parent_is_a_file"])
-def test_unusable_output_location_fails_before_any_work(small, tmp_path, case):
-    _, lines, _ = small
-    log = _write(tmp_path / "good.log", "".join(lines))
+def test_unusable_output_location_fails_before_any_work(tmp_path, case):
+    """Every command that writes checks its output first: given a log that cannot be read
+    as well, the error is about the output (the log was never opened)."""
+    bad = _write(tmp_path / "bad.log", "garbage\n")
+    other = _write(tmp_path / "other.log", "garbage\n")
     where, needle = _output_cases(tmp_path)[case]
     before = _files(tmp_path)
     file_commands = [
-        ["classify", str(log), "-o", str(where / "o.npz"), "-q", *WINDOW],
-        ["classify", str(log), "-o", str(where / "o.mcap"), "-q", *WINDOW],
-        ["convert", str(log), str(where / "o.mcap")],
+        ["classify", str(bad), "-o", str(where / "o.npz"), "-q", *WINDOW],
+        ["classify", str(bad), "-o", str(where / "o.mcap"), "-q", *WINDOW],
+        ["convert", str(bad), str(where / "o.mcap")],
+        ["sweep", str(bad), "-g", "delta0_m=0.02:0.1:2", "-o", str(where / "s.csv"), "-q"],
         ["tune", "-o", str(where / "t.json"), "--steps", "1", "--scenes", "crowd"],
     ]
-    for args in file_commands:
+    # directory outputs may be created, but not their missing parents
+    directory_commands = [
+        ["classify", str(bad), str(other), "-o", str(where), "-q", *WINDOW],
+        ["map", str(bad), "-o", str(where), "--no-filter"],
+        ["simulate", "crowd", "-o", str(where), "--set", "n_scans=10"],
+        ["demo", "-o", str(where)],
+    ]
+    for args in file_commands + directory_commands:
         t0 = time.perf_counter()
         res = runner.invoke(app, args)
         assert_clean_failure(res, [str(where), needle], tmp_path, before)
         assert time.perf_counter() - t0 < 30  # loose: the check comes before reading or training
-    # directory outputs: created if missing, so only a file in the way is an error
-    if case == "parent_is_a_file":
-        for args in (["map", str(log), "-o", str(where), "--no-filter"],
-                     ["simulate", "crowd", "-o", str(where), "--set", "n_scans=10"],
-                     ["demo", "-o", str(where)]):
-            assert_clean_failure(runner.invoke(app, args), [str(where), "not a directory"], tmp_path, before)
+
+
+def test_an_output_directory_is_created_but_not_its_parents(small, tmp_path):
+    """The one rule: every command that writes a directory creates it when its parent exists
+    (and only it), and refuses a missing parent with one line naming the parent."""
+    sc, lines, _ = small
+    a = _write(tmp_path / "a.log", "".join(lines))
+    b = _write(tmp_path / "b.log", "".join(lines))
+    commands = {
+        "classify": ["classify", str(a), str(b), "-q", *WINDOW],
+        "map": ["map", str(a), "--no-filter"],
+        "simulate": ["simulate", "crowd", "--set", "n_scans=10"],
+        "demo": ["demo"],
+    }
+    for name, args in commands.items():
+        before = _files(tmp_path)
+        missing = tmp_path / f"no-{name}" / "out"
+        res = runner.invoke(app, args + ["-o", str(missing)])
+        line = assert_clean_failure(res, [str(missing), f"the directory {missing.parent} does not exist"],
+                                    tmp_path, before)
+        assert "expected an existing directory" in line
+        if name == "demo":
+            continue  # creating it costs a classification: tests/test_cli.py::test_demo does it
+        created = tmp_path / f"new-{name}"
+        res = runner.invoke(app, args + ["-o", str(created)])
+        assert res.exit_code == 0, res.output
+        assert created.is_dir() and any(created.iterdir()), name
 
 
 @pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0, reason="root writes anywhere")
@@ -413,10 +451,60 @@ def test_one_bad_log_among_several_is_named_and_the_rest_are_written(small, tmp_
     out = tmp_path / "labels"
     res = runner.invoke(app, ["classify", str(empty), str(good), str(short), str(broken), "-o", str(out), "-q", *WINDOW])
     assert res.exit_code == 1 and isinstance(res.exception, SystemExit)
-    errors = [line for line in res.output.splitlines() if line.startswith("error:")]
+    errors = _error_lines(res)
     assert len(errors) == 3 and "Traceback" not in res.output
     assert str(empty) in errors[0] and str(short) in errors[1] and str(broken) in errors[2]
     assert _files(out) == {"good.labels.npz"}
+    assert "good.log: 12 scans" in res.stdout and "4 logs: 1 classified" in res.stdout  # results: stdout
+    assert "good.log: 12 scans" not in res.stderr and "4 logs" not in res.stderr
+
+
+def test_errors_of_the_remaining_checks_go_to_stderr_and_results_to_stdout(small, tmp_path):
+    """The ``_fail`` sites the other tests do not reach, each on standard error only; and a
+    success writes its report on standard output and nothing on standard error."""
+    _, lines, _ = small
+    a = _write(tmp_path / "a.log", "".join(lines))
+    (tmp_path / "sub").mkdir()
+    a2 = _write(tmp_path / "sub" / "a.log", "".join(lines))
+    (tmp_path / "afile").write_text("x")
+    before = _files(tmp_path)
+    out = str(tmp_path / "out")
+    for args, needles in [
+        (["sweep", str(a), "-o", str(tmp_path / "s.csv")], ["expected LOG..., --grid"]),
+        (["sweep", str(a), "-g", "nope=1:2:2", "-o", str(tmp_path / "s.csv")], ["nope"]),
+        (["sweep", str(a), "-g", "delta0_m=0.02:0.1:2", "-o", str(tmp_path / "s.csv"), "--truth", str(a),
+          "--truth", str(a)], ["2 --truth files for 1 logs"]),
+        (["sweep", str(a), "-g", "delta0_m=0.02:0.1:2", "-o", str(tmp_path), "-q"], ["is a directory"]),
+        (["simulate"], ["expected a SCENE and --output DIR"]),
+        (["simulate", "crowd", "-o", out, "--set", "n_scans"], ["--set 'n_scans'", "expected KEY=VALUE"]),
+        (["classify", str(a), str(a2), "-o", out, "-q", *WINDOW], ["would both write"]),
+        (["classify", str(a), str(a2), "-o", str(tmp_path / "afile"), "-q"], ["must be a directory"]),
+        (["tune", "-o", str(tmp_path / "t.json"), "--steps", "-1"], ["expected steps >= 0"]),
+    ]:
+        assert_clean_failure(runner.invoke(app, args), needles, tmp_path, before)
+    res = runner.invoke(app, ["convert", str(a), str(tmp_path / "a.mcap")])
+    assert res.exit_code == 0 and "a.log: 12 scans x 30 beams ->" in res.stdout and res.stderr == ""
+
+
+def test_errors_reach_stderr_while_the_progress_bar_is_live(small, tmp_path):
+    """A real process, separate pipes, rich told it writes to a terminal: while its bar is live,
+    rich redirects sys.stderr into the bar's console (standard output); the error must still
+    arrive on standard error, and the results stay on standard output."""
+    _, lines, _ = small
+    good = _write(tmp_path / "good.log", "".join(lines))
+    bad = _write(tmp_path / "bad.log", "garbage\n")
+    env = dict(os.environ, PYTHONPATH=str(ROOT), TTY_COMPATIBLE="1", COLUMNS="100")
+    one = subprocess.run([sys.executable, "-c", _LAUNCH, "classify", str(bad), "-o", str(tmp_path / "o.npz")],
+                         capture_output=True, env=env, timeout=300, text=True)
+    assert one.returncode == 1
+    assert f"error: {bad}:1:" in one.stderr and "error:" not in one.stdout, (one.stdout, one.stderr)
+    several = subprocess.run([sys.executable, "-c", _LAUNCH, "classify", str(good), str(bad), "-o",
+                              str(tmp_path / "labels"), "--jobs", "1", *WINDOW],
+                             capture_output=True, env=env, timeout=300, text=True)
+    assert several.returncode == 1
+    assert f"error: {bad}:1:" in several.stderr and "error:" not in several.stdout, (several.stdout, several.stderr)
+    assert "good.log: 12 scans" in several.stdout and "2 logs: 1 classified" in several.stdout
+    assert "good.log: 12 scans" not in several.stderr
 
 
 # ------------------------------------------------------------------------------ degenerate windows
