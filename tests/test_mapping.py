@@ -19,7 +19,7 @@ from dynslam_jax.mapping import (
 )
 from dynslam_jax.mapping.writers import FREE_PIXEL, OCCUPIED_PIXEL
 from dynslam_jax.pipeline import classify_log
-from dynslam_jax.sim import demo_scene
+from dynslam_jax.sim import demo_scene, make_scene
 
 runner = CliRunner()
 
@@ -170,7 +170,7 @@ def moving_scene():
     return scene, labels
 
 
-def test_filtering_does_not_make_ate_worse(moving_scene):
+def test_filtered_icp_beats_the_odometry_on_the_demo_scene(moving_scene):
     scene, labels = moving_scene
     assert (labels == 1).any()
     odom = _ate(scene.log.laser_poses, scene.true_poses)
@@ -178,6 +178,18 @@ def test_filtering_does_not_make_ate_worse(moving_scene):
     every = _ate(build_map(scene.log, filtered=False).odometry.poses, scene.true_poses)
     assert filtered <= every
     assert filtered <= 0.5 * odom
+
+
+def test_filtering_the_movers_out_is_what_keeps_icp_on_track_in_a_crowd():
+    """Walkers close to the robot pull unfiltered ICP off (ATE ~0.1 m in 40 scans); with the
+    true static beams it stays within about a centimetre. The truth is the filter, so this
+    tests the mapper's use of the labels, not the classifier: a mapper that ignored them
+    would give the unfiltered trajectory."""
+    scene = make_scene("crowd", 1, n_scans=40)
+    filtered = _ate(build_map(scene.log, scene.truth).odometry.poses, scene.true_poses)
+    every = _ate(build_map(scene.log, filtered=False).odometry.poses, scene.true_poses)
+    assert every > 0.05  # the movers do break unfiltered ICP here (measured 0.105 m)
+    assert filtered < 0.2 * every and filtered < 0.02  # measured 0.0077 m
 
 
 def test_map_command_writes_files_map_server_can_load(moving_scene, tmp_path):
@@ -236,6 +248,16 @@ def test_kiss_icp_backend_returns_one_pose_per_scan():
     # README's table); it must still follow the 1.4 m path.
     assert np.abs(res.poses[:, :2] - scene.true_poses[:, :2]).max() < 0.2
     assert res.poses[-1, 0] > 1.2
+
+
+def test_kiss_icp_backend_corrects_a_drifting_odometry():
+    """A corridor with ten times the simulator's usual odometry drift: the wheel odometry is
+    off by ~0.1 m (ATE) after 40 scans; KISS-ICP must do clearly better than passing it on."""
+    scene = make_scene("corridor", 1, n_scans=40, drift=10.0)
+    odom = _ate(scene.log.laser_poses, scene.true_poses)
+    kiss = _ate(kiss_icp_odometry(scene.log, scene.log.valid, Params()).poses, scene.true_poses)
+    assert odom > 0.05  # measured 0.106 m
+    assert kiss < 0.5 * odom  # measured 0.035 m
 
 
 # ------------------------------------------------------------------------------ trajectories
