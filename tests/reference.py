@@ -1,7 +1,10 @@
-"""A straightforward numpy implementation of the paper's formulas, for the tests to compare with.
+"""Straightforward numpy implementations of the paper's formulas and of the README's
+description of the default path, for the tests to compare with.
 
-Written independently of the package's JAX code: endpoints in the odometry frame (float64), a
-brute-force nearest neighbour, and the formulas of Section 3.2 as printed.
+Written independently of the package's JAX code: float64, one point at a time, brute force:
+endpoints in the odometry frame, a nearest neighbour and the formulas of Section 3.2 as
+printed (``window_reference``); the projective association, visibility and features of the
+README's "How a log is classified", steps 3-4 (``projective_reference``).
 """
 
 from __future__ import annotations
@@ -66,3 +69,84 @@ def icm_reference(P, s, mask, x, *, max_sweeps, rtol=1e-6):
     if m1 > m0:
         x = np.where(mask, 1 - x, x)
     return np.where(mask, x, 0)
+
+
+def projective_reference(ranges_ref, valid_ref, ranges_nbr, valid_nbr, rel_pose, travelled_m, angles, *,
+                         search_beams, gate, delta0, delta_per_m, delta_per_range, edge_max, edge_per_range,
+                         occlusion_margin, sigma_min, min_observed):
+    """Features of one window by the default (projective) association, as the README states it
+    ("How a log is classified", steps 3 and 4), one point and one companion at a time.
+
+    Args: ranges_ref, valid_ref (n,); ranges_nbr, valid_nbr (t, m); rel_pose (t, 3) each
+    companion's laser pose (x, y, theta) in the reference laser frame; travelled_m (t,);
+    angles (m,) the beam angles, evenly spaced and ascending.
+
+    Returns a dict: player (n,), observed (t, n) (players only), dist (t, n) metres to the
+    companion's surface (inf: none), d (t, n) where observed (NaN elsewhere), mean_d, sizes
+    (n,), propensity (n, n), and bearing (t, n), each point's bearing in the companion's
+    beams (fractional index; NaN for beams without a return).
+    """
+    ranges_ref = np.asarray(ranges_ref, np.float64)
+    ranges_nbr = np.asarray(ranges_nbr, np.float64)
+    angles = np.asarray(angles, np.float64)
+    t, m = ranges_nbr.shape
+    n = len(ranges_ref)
+    step = (angles[-1] - angles[0]) / (m - 1)
+    q = np.stack([ranges_ref * np.cos(angles), ranges_ref * np.sin(angles)], axis=1)
+    dist = np.full((t, n), np.inf)
+    seen = np.zeros((t, n), bool)
+    bearing_beams = np.full((t, n), np.nan)
+    for a in range(t):
+        x, y, th = (float(v) for v in rel_pose[a])
+        r, ok = ranges_nbr[a], valid_nbr[a]
+        ends = np.stack([r * np.cos(angles), r * np.sin(angles)], axis=1)  # companion frame
+        for i in range(n):
+            if not valid_ref[i]:
+                continue
+            # the reference endpoint in the companion's laser frame
+            dx, dy = q[i, 0] - x, q[i, 1] - y
+            p = np.array([np.cos(th) * dx + np.sin(th) * dy, -np.sin(th) * dx + np.cos(th) * dy])
+            rho, bearing = float(np.hypot(*p)), float(np.arctan2(p[1], p[0]))
+            pos = (bearing - angles[0]) / step  # the bearing in (fractional) beams
+            bearing_beams[a, i] = pos
+            if pos < -0.5 or pos > m - 0.5:
+                continue  # outside the companion's field of view: not observed
+            nearest = min(max(int(np.floor(pos + 0.5)), 0), m - 1)  # the beam nearest in angle
+            if ok[nearest] and r[nearest] < rho - occlusion_margin:
+                continue  # a return clearly in front of the point hides it: not observed
+            seen[a, i] = True
+            # the companion beams around the bearing, search_beams either side, counted as
+            # core/projective.py counts them: from the beam b at or left of the bearing,
+            # search_beams + 1 further on each side (b - K - 1 ... b + K + 1)
+            b = int(np.floor(pos))
+            span = [j for j in range(b - search_beams - 1, b + search_beams + 2) if 0 <= j < m]
+            best = np.inf
+            for j in span:
+                if ok[j]:
+                    best = min(best, float(np.linalg.norm(p - ends[j])))
+                if j + 1 in span and ok[j] and ok[j + 1]:  # the polyline edge j -> j + 1
+                    e = ends[j + 1] - ends[j]
+                    longest = edge_max + edge_per_range * 0.5 * (r[j] + r[j + 1])
+                    if 0 < e @ e <= longest * longest:
+                        u = min(max(float((p - ends[j]) @ e / (e @ e)), 0.0), 1.0)
+                        best = min(best, float(np.linalg.norm(p - ends[j] - u * e)))
+            dist[a, i] = best
+    count = seen.sum(axis=0)
+    player = np.asarray(valid_ref, bool) & (count >= min_observed)
+    observed = seen & player[None, :]
+    delta = delta0 + delta_per_m * np.asarray(travelled_m, np.float64)[:, None] + delta_per_range * ranges_ref[None, :]
+    d = np.where(observed, np.minimum(dist, gate) / delta, np.nan)  # saturated at the gate
+    mean_d = np.zeros(n)
+    sizes = np.zeros(n)
+    for i in np.flatnonzero(player):
+        di = d[observed[:, i], i]
+        mean_d[i] = di.mean()
+        sizes[i] = 1.0 / max(di.std(), sigma_min)
+    P = np.zeros((n, n))
+    for i in np.flatnonzero(player):
+        for j in np.flatnonzero(player):
+            both = observed[:, i] & observed[:, j]
+            if both.any():
+                P[i, j] = 1.0 - np.mean(np.abs(d[both, i] - d[both, j]))
+    return {"player": player, "observed": observed, "dist": dist, "d": d, "mean_d": mean_d, "sizes": sizes,
+            "propensity": P, "bearing": bearing_beams}
