@@ -514,6 +514,9 @@ def sweep_command(
         return
     if not logs or output is None or not grid:
         _fail("expected LOG..., --grid NAME=LO:HI:N and --output OUT.csv (or --list)")
+    if output.suffix.lower() in (".json", ".png"):
+        _fail(f"{output}: the sweep writes a .csv with a .json and a .png beside it; expected a name "
+              f"that is none of those two, e.g. {output.with_suffix('.csv')}")
     _check_output(output)  # OUT.json and OUT.png go beside it
     try:
         base = _params(config, {})

@@ -475,6 +475,7 @@ def test_errors_of_the_remaining_checks_go_to_stderr_and_results_to_stdout(small
         (["sweep", str(a), "-g", "delta0_m=0.02:0.1:2", "-o", str(tmp_path / "s.csv"), "--truth", str(a),
           "--truth", str(a)], ["2 --truth files for 1 logs"]),
         (["sweep", str(a), "-g", "delta0_m=0.02:0.1:2", "-o", str(tmp_path), "-q"], ["is a directory"]),
+        (["sweep", str(a), "-g", "delta0_m=0.02:0.1:2", "-o", str(tmp_path / "s.json"), "-q"], ["s.csv"]),
         (["simulate"], ["expected a SCENE and --output DIR"]),
         (["simulate", "crowd", "-o", out, "--set", "n_scans"], ["--set 'n_scans'", "expected KEY=VALUE"]),
         (["classify", str(a), str(a2), "-o", out, "-q", *WINDOW], ["would both write"]),
