@@ -586,12 +586,13 @@ def tune(
 
     from .errors import DynslamError
     from .config import Params
+    from .io.atomic import check_writable
     from .tune import scene_windows, tune as run_tune, write_params
 
     if steps < 0 or batch < 1 or not (math.isfinite(lr) and lr > 0):
         _fail(f"--steps {steps}, --batch {batch}, --lr {lr:g}: expected steps >= 0, batch >= 1 and a finite lr > 0")
-    _check_output(output)
     try:
+        check_writable(output)
         # the surrogate models the paper's nearest-endpoint association: tune that configuration
         base = _params(config, {}, default=Params.paper())
         seed_list = [int(s) for s in seeds.split(",") if s.strip()]
