@@ -195,6 +195,10 @@ class Params:
     pair_weight: float = _field(
         1.0, "weight of the paper's pairwise term (Eq. 12: sizes and propensities)", static=False
     )
+    pair_normalise: bool = _field(
+        False, "scale the pairwise couplings symmetrically so that every player's pairwise mass is "
+        "the window's coupling scale (Eq. 12 makes a small, noisy player follow the majority)", static=True,
+    )
     field_weight: float = _field(
         0.0,
         "weight of the external field, each player's own evidence c_i * clip(init_threshold - "
@@ -218,6 +222,10 @@ class Params:
     smooth_per_range: float = _field(
         0.05, "coherence: the neighbour distance grows by this many metres per metre of range",
         static=False,
+    )
+    smooth_contrast: float = _field(
+        float("inf"), "coherence: a link is weighed by exp(-|e_i - e_j| / this), e the players' evidence "
+        "(multiples of delta; inf: every neighbour alike)", static=False,
     )
     smooth_span: int = _field(
         2, "coherence, 2D: beams at most this many apart in the scan can be neighbours", static=True
@@ -362,6 +370,7 @@ class Params:
             "smooth_radius_m": np.isfinite(self.smooth_radius_m) and self.smooth_radius_m >= 0,
             "smooth_per_range": np.isfinite(self.smooth_per_range) and self.smooth_per_range >= 0,
             "smooth_span": self.smooth_span >= 1,
+            "smooth_contrast": bool(self.smooth_contrast > 0),
             "mf_prior": np.isfinite(self.mf_prior) and self.mf_prior >= 0,
             "max_range_m": self.max_range_m > self.min_range_m >= 0,
             "icp_max_iterations": self.icp_max_iterations >= 1,
@@ -495,6 +504,7 @@ class NumericParams(NamedTuple):
     smooth_weight: Any  # () coupling scales
     smooth_radius_m: Any  # () metres
     smooth_per_range: Any  # () metres per metre of range
+    smooth_contrast: Any  # () multiples of delta
 
 
 #: Unit of each numeric parameter (``dynslam sweep --list``).
@@ -520,6 +530,7 @@ NUMERIC_UNITS = {
     "smooth_weight": "coupling scales",
     "smooth_radius_m": "m",
     "smooth_per_range": "m/m of range",
+    "smooth_contrast": "multiples of delta",
 }
 
 DEFAULT_PARAMS = Params()

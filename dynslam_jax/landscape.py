@@ -140,6 +140,8 @@ def _terms(feats, params: Params):
     Jp = np.asarray(couplings(feats.propensity, feats.sizes, feats.player), np.float64)
     A = np.asarray(scan_neighbours(feats.points, feats.player, params.smooth_radius_m, params.smooth_per_range,
                                    params.smooth_span), np.float64)
+    e = np.asarray(own, np.float64)
+    A = A * np.exp(-np.abs(e[:, None] - e[None, :]) / params.smooth_contrast)
     extra = (params.pair_weight - 1.0) * Jp + params.smooth_weight * float(t.scale) * A
     return extra, np.asarray(t.h, np.float64), np.asarray(own, np.float64)
 

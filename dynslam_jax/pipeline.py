@@ -71,7 +71,8 @@ def window_features_for(batch_row, angles, num: NumericParams, *, association, s
 
 
 def label_window(feats: WindowFeatures, valid_ref, num: NumericParams, key, *, solver, max_iter, init,
-                 unmatched, static_group, nonempty=False, ordered=True, smooth_span=2, evidence="mean"):
+                 unmatched, static_group, nonempty=False, ordered=True, smooth_span=2, evidence="mean",
+                 pair_normalise=False):
     """The energy's terms, initial labels and the solver for one window's features (2D or 3D).
 
     ``ordered``: the players are the beams of one ordered 2D scan (neighbours for the spatial
@@ -80,7 +81,7 @@ def label_window(feats: WindowFeatures, valid_ref, num: NumericParams, key, *, s
     Returns labels (n,) int8 of the reference points, energy, iterations, status, players.
     """
     own = player_evidence(feats, evidence)
-    terms = energy_terms(feats, num, ordered=ordered, span=smooth_span, evidence=own)
+    terms = energy_terms(feats, num, ordered=ordered, span=smooth_span, evidence=own, pair_normalise=pair_normalise)
     x0 = initial_labels(feats, init, num.init_threshold, own)
     # where the energy cannot tell the groups apart, the one with the larger mean of this is static
     staticness = feats.sizes if static_group == "size" else -own
@@ -91,7 +92,8 @@ def label_window(feats: WindowFeatures, valid_ref, num: NumericParams, key, *, s
     return labels.astype(jnp.int8), res.energy, res.iterations, res.status, jnp.sum(feats.player, dtype=jnp.int32)
 
 
-_SOLVE = ("solver", "max_iter", "init", "unmatched", "static_group", "nonempty", "smooth_span", "evidence")
+_SOLVE = ("solver", "max_iter", "init", "unmatched", "static_group", "nonempty", "smooth_span", "evidence",
+          "pair_normalise")
 _ASSOC = ("association", "search_beams", "align_iterations")
 
 
@@ -99,7 +101,7 @@ def static_options(params: Params) -> dict:
     """The static (compiled-in) options of :func:`classify_windows` from ``params``."""
     return dict(solver=params.solver, max_iter=_max_iter(params), init=params.init, unmatched=params.unmatched,
                 static_group=params.static_group, nonempty=params.nonempty, smooth_span=params.smooth_span,
-                evidence=params.evidence,
+                evidence=params.evidence, pair_normalise=params.pair_normalise,
                 association=params.association,
                 search_beams=params.search_beams, align_iterations=params.align_iterations)
 

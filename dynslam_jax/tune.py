@@ -79,6 +79,7 @@ TUNABLE: dict[str, str] = {
     "smooth_weight": "log",
     "smooth_radius_m": "log",
     "smooth_per_range": "log",
+    "smooth_contrast": "log",
     "mf_temperature": "log",
     "mf_prior": "log",
 }
@@ -225,7 +226,8 @@ def _window_terms(row, num: NumericParams, params: Params, soft: Softness):
         logw = jnp.sum(jax.nn.log_sigmoid((num.gate_radius_m - dist) / soft.gate_m), axis=0)
         weight = jnp.where(valid, jnp.exp(logw), 0.0)
     own = player_evidence(feats, params.evidence)
-    terms = energy_terms(feats, num, ordered=True, span=params.smooth_span, evidence=own)
+    terms = energy_terms(feats, num, ordered=True, span=params.smooth_span, evidence=own,
+                         pair_normalise=params.pair_normalise)
     return feats, terms, weight, own
 
 

@@ -21,7 +21,9 @@ with symmetric couplings J (zero diagonal, zero rows for non-players) and an ext
   object's beams change label together and an isolated single beam needs strong evidence to
   be dynamic. In 2D the neighbours are beams at most ``smooth_span`` apart in the scan whose
   endpoints are within smooth_radius_m + smooth_per_range * (the nearer range); in 3D, players
-  within that distance of each other.
+  within that distance of each other. A link is weighed by exp(-|e_i - e_j| / smooth_contrast)
+  (e the players' evidence): players whose evidence differs much -- a leg and the wall behind
+  it -- are linked weakly.
 
 Z is the window's *coupling scale*: the median over players of their pairwise coupling mass
 sum_j |Jp_ij|. The field and the coherence are measured in it, so their weights mean the same
@@ -106,7 +108,7 @@ def radius_neighbours(points: jnp.ndarray, mask: jnp.ndarray, radius_m, per_rang
     return (pair & (gap2 <= lim * lim)).astype(points.dtype)
 
 
-def energy_terms(feats, num, *, ordered: bool, span: int, evidence=None) -> EnergyTerms:
+def energy_terms(feats, num, *, ordered: bool, span: int, evidence=None, pair_normalise: bool = False) -> EnergyTerms:
     """J and h of one window from its :class:`~dynslam_jax.core.features.WindowFeatures`.
 
     Args:
@@ -118,10 +120,18 @@ def energy_terms(feats, num, *, ordered: bool, span: int, evidence=None) -> Ener
         :func:`scan_neighbours`; else by :func:`radius_neighbours`.
       span: static, beams apart that can be neighbours (ordered scans).
       evidence: (n,) each player's own evidence the field thresholds (default ``feats.mean_d``).
+      pair_normalise: static; scale the pairwise couplings symmetrically to the same mass for
+        every player, Jp_ij Z / sqrt(m_i m_j) (m_i = sum_j |Jp_ij|): a player's pull towards
+        the others no longer grows with the size ratio 1/s_i (Eq. 12 weighs a small, noisy
+        player's frustration most, so it follows the majority).
     """
     mask = feats.player
     Jp = couplings(feats.propensity, feats.sizes, mask)
     Z = coupling_scale(Jp, mask)
+    if pair_normalise:
+        m = jnp.sum(jnp.abs(Jp), axis=1)
+        inv = jnp.where(m > 0, 1.0 / jnp.sqrt(jnp.where(m > 0, m, 1.0)), 0.0)
+        Jp = Jp * (Z * inv[:, None] * inv[None, :])
     if feats.observed is None:
         conf = jnp.ones(mask.shape, Jp.dtype)
     else:
@@ -132,6 +142,10 @@ def energy_terms(feats, num, *, ordered: bool, span: int, evidence=None) -> Ener
         A = scan_neighbours(feats.points, mask, num.smooth_radius_m, num.smooth_per_range, span)
     else:
         A = radius_neighbours(feats.points, mask, num.smooth_radius_m, num.smooth_per_range)
+    # contrast-sensitive: neighbours whose evidence differs much are linked weakly (an object's
+    # edge against the wall behind it); smooth_contrast = inf links all neighbours alike
+    gap = jnp.abs(own[:, None] - own[None, :])
+    A = A * jnp.exp(-gap / num.smooth_contrast)
     J = num.pair_weight * Jp + (num.smooth_weight * Z) * A
     return EnergyTerms(J=J, h=h.astype(J.dtype), scale=Z)
 

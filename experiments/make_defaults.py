@@ -1,0 +1,194 @@
+"""The shipped defaults: gradient tuning of the default pipeline on training seeds, with a random
+search and a grid at the same budget of window evaluations as baselines, scored on held-back seeds.
+
+    PYTHONPATH=. python experiments/make_defaults.py            # the run whose output ships
+    PYTHONPATH=. python experiments/make_defaults.py --quick    # a smoke run (few steps, seed 11)
+
+Training: every family of ``dynslam_jax.sim.SCENES``, seeds TRAIN, every EVERY-th window (windows
+of different sensors are tuned in groups of one shape). The start is ``tune.paper_start()``: the
+default pipeline's structure (association, windows, poses, solver) with the paper's numeric values
+and the paper's energy (no field, no coherence). Three ways to spend the same budget of window
+evaluations (``STEPS x BATCH``):
+
+* gradient: ``tune.tune`` (Adam on the surrogate) -- exactly what ``dynslam tune --start paper``
+  runs with the same settings;
+* random search: configurations drawn log-uniformly in RANGES, each scored by the hard classifier's
+  AA (pooled, every family) on ``EVAL_WINDOWS`` random training windows;
+* grid: the same on a grid of GRID_LEVELS values per tuned parameter (its size x windows = budget).
+
+Each result is then scored by the hard classifier on the held-back seeds HELD of every family
+(beams pooled per family; AA, SA where a family has no movers). The gradient result is written to
+``experiments/results/defaults.json``: ``dynslam_jax.config.Params``' defaults are these values
+(``tests/test_defaults.py`` checks it). The table goes to ``experiments/results/make_defaults.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from dynslam_jax import Params, classify_log
+from dynslam_jax.metrics import score
+from dynslam_jax.sim import SCENES, make_scene
+from dynslam_jax.tune import DEFAULT_TUNED, TrainWindows, hard_labels, paper_start, scene_windows, tune
+
+ROOT = Path(__file__).resolve().parent.parent
+RESULTS = ROOT / "experiments" / "results"
+TRAIN = (1, 2, 3)
+HELD = (11, 12, 13)
+EVERY = 2
+STEPS, BATCH, LR = 300, 32, 0.1
+EVAL_WINDOWS = 64
+#: search ranges (log-uniform; init_threshold uniform) for the random search and the grid
+RANGES = {
+    "delta0_m": (0.01, 0.2), "delta_per_range": (1e-3, 0.05), "delta_per_turn": (1e-3, 0.5),
+    "gate_radius_m": (0.2, 2.0), "init_threshold": (0.5, 3.0), "pair_weight": (0.01, 3.0),
+    "field_weight": (0.01, 10.0), "smooth_weight": (0.01, 10.0), "smooth_radius_m": (0.02, 0.5),
+}
+GRID_LEVELS = 2
+
+
+def structure() -> Params:
+    """The default pipeline's static choices (what tuning does not change)."""
+    return Params()
+
+
+def hard_aa(groups: list[TrainWindows], params: Params) -> float:
+    """AA of the hard classifier on training windows (beams pooled over the groups)."""
+    truths, preds = [], []
+    for g in groups:
+        truths.append(g.truth.ravel())
+        preds.append(np.where(g.valid, hard_labels(g, params), -1).ravel())
+    s = score(np.concatenate(truths), np.concatenate(preds))
+    return s.sa if math.isnan(s.aa) else s.aa
+
+
+def subsample(groups: list[TrainWindows], n: int, rng) -> list[TrainWindows]:
+    total = sum(len(g.dist) for g in groups)
+    out = []
+    for g in groups:
+        k = max(1, round(n * len(g.dist) / total))
+        idx = np.sort(rng.choice(len(g.dist), size=min(k, len(g.dist)), replace=False))
+        out.append(TrainWindows(*(a[idx] for a in g)))
+    return out
+
+
+def random_search(groups, start: Params, budget: int, rng) -> tuple[Params, float, int]:
+    n_configs = max(1, budget // EVAL_WINDOWS)
+    best, best_aa = start, -1.0
+    for _ in range(n_configs):
+        vals = {}
+        for name in DEFAULT_TUNED:
+            lo, hi = RANGES[name]
+            vals[name] = float(rng.uniform(lo, hi) if name == "init_threshold" else math.exp(rng.uniform(math.log(lo), math.log(hi))))
+        p = start.replace(**vals)
+        aa = hard_aa(subsample(groups, EVAL_WINDOWS, rng), p)
+        if aa > best_aa:
+            best, best_aa = p, aa
+    return best, best_aa, n_configs
+
+
+def grid_search(groups, start: Params, budget: int, rng) -> tuple[Params, float, int]:
+    axes = []
+    for name in DEFAULT_TUNED:
+        lo, hi = RANGES[name]
+        if name == "init_threshold":
+            axes.append(np.linspace(lo, hi, GRID_LEVELS + 2)[1:-1])
+        else:
+            axes.append(np.exp(np.linspace(math.log(lo), math.log(hi), GRID_LEVELS + 2)[1:-1]))
+    points = list(itertools.product(*axes))
+    per = max(1, budget // len(points))
+    best, best_aa = start, -1.0
+    for pt in points:
+        p = start.replace(**{n: float(v) for n, v in zip(DEFAULT_TUNED, pt)})
+        aa = hard_aa(subsample(groups, per, rng), p)
+        if aa > best_aa:
+            best, best_aa = p, aa
+    return best, best_aa, len(points)
+
+
+def held_back(configs: dict[str, Params], seeds, families) -> dict:
+    out = {name: {} for name in configs}
+    for fam in families:
+        scenes = [make_scene(fam, s) for s in seeds]
+        truth = np.concatenate([sc.truth.ravel() for sc in scenes])
+        for name, p in configs.items():
+            pred = np.concatenate([classify_log(sc.log, p).labels.ravel() for sc in scenes])
+            out[name][fam] = score(truth, pred)
+        print(f"  held-back {fam}: done", flush=True)
+    return out
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="a smoke run: 20 steps, seed 1 to train, 11 to score")
+    args = ap.parse_args(argv)
+    steps, train_seeds, held = (20, (1,), (11,)) if args.quick else (STEPS, TRAIN, HELD)
+    families = list(SCENES)
+    t0 = time.perf_counter()
+    start = paper_start(structure())
+    groups = scene_windows(families, list(train_seeds), start, every=EVERY)
+    n_train = sum(len(g.dist) for g in groups)
+    print(f"{n_train} training windows in {len(groups)} shape groups ({time.perf_counter() - t0:.0f} s)", flush=True)
+    budget = steps * BATCH
+    rng = np.random.default_rng(0)
+
+    t = time.perf_counter()
+    res = tune(groups, start, names=DEFAULT_TUNED, steps=steps, batch=BATCH, lr=LR, seed=0,
+               callback=lambda k, loss, v: print(f"  step {k + 1} loss {loss:.4f}", flush=True)
+               if (k + 1) % max(steps // 10, 1) == 0 else None)
+    t_grad = time.perf_counter() - t
+    t = time.perf_counter()
+    rand, rand_aa, n_rand = random_search(groups, start, budget, rng)
+    t_rand = time.perf_counter() - t
+    t = time.perf_counter()
+    grid, grid_aa, n_grid = grid_search(groups, start, budget, rng)
+    t_grid = time.perf_counter() - t
+    print(f"gradient {t_grad:.0f} s, random search ({n_rand} configs) {t_rand:.0f} s, grid ({n_grid} points) "
+          f"{t_grid:.0f} s", flush=True)
+
+    configs = {"start (paper values)": start, "gradient (shipped)": res.params,
+               f"random search ({n_rand} x {EVAL_WINDOWS} windows)": rand,
+               f"grid ({n_grid} x {max(1, budget // n_grid)} windows)": grid}
+    if not args.quick:
+        configs["defaults before this run"] = Params()
+    scores = held_back(configs, held, families)
+
+    lines = [f"Training: seeds {', '.join(map(str, train_seeds))} of every family, every {EVERY}th window "
+             f"({n_train} windows); budget {budget} window evaluations ({steps} Adam steps x {BATCH}). "
+             f"Held-back seeds {', '.join(map(str, held))}; AA per family (SA where a family has no movers).", ""]
+    lines += ["| configuration | " + " | ".join(families) + " | mean error (movers) |",
+              "|" + "---|" * (len(families) + 2)]
+    for name in configs:
+        cells, errs = [], []
+        for f in families:
+            s = scores[name][f]
+            v = s.sa if math.isnan(s.aa) else s.aa
+            cells.append(f"{v:.4f}" + (" (SA)" if math.isnan(s.aa) else ""))
+            if not math.isnan(s.aa):
+                errs.append(1 - s.aa)
+        lines.append(f"| {name} | " + " | ".join(cells) + f" | {np.mean(errs):.4f} |")
+    lines += ["", "Tuned values (start -> gradient / random / grid):", ""]
+    for n in DEFAULT_TUNED:
+        lines.append(f"- {n}: {getattr(start, n):.4g} -> {getattr(res.params, n):.4g} / {getattr(rand, n):.4g} / "
+                     f"{getattr(grid, n):.4g}")
+    lines += ["", f"Training-window AA of the searches' best: random {rand_aa:.4f}, grid {grid_aa:.4f}.",
+              f"Total {time.perf_counter() - t0:.0f} s."]
+    text = "\n".join(lines)
+    print(text)
+    if not args.quick:
+        RESULTS.mkdir(parents=True, exist_ok=True)
+        (RESULTS / "defaults.json").write_text(json.dumps(
+            {n: round(float(getattr(res.params, n)), 6) for n in DEFAULT_TUNED}, indent=2, sort_keys=True) + "\n")
+        (RESULTS / "make_defaults.md").write_text(
+            "# make_defaults\n\n`PYTHONPATH=. python experiments/make_defaults.py`\n\n" + text + "\n")
+
+
+if __name__ == "__main__":
+    main()
