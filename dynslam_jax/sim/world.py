@@ -2,11 +2,15 @@
 
 A :class:`World` is static geometry (wall segments, pillars, boxes); :class:`Mover` s are people
 (two swinging legs) and cars (oriented boxes) that follow polylines, possibly stopping and
-starting; the robot follows a polyline too. :func:`simulate` casts every beam of every scan
-in one vectorised call per shape kind and labels it: 1 if the nearest surface it hits belongs
-to an object moving at that instant, 0 if it is static (walls, or a mover standing still), -1
-if nothing returns (beyond the range, or a dropout). Everything random is drawn from
-generators seeded by ``seed``, so a scene is the same every time.
+starting; the robot follows a polyline, or a :class:`~dynslam_jax.sim.trajectory.Trajectory`
+(turns, turns in place). :func:`simulate` casts every beam of every scan, vectorised per shape
+kind (large scenes in chunks of neighbouring beams, against the walls they can reach), and
+labels it: 1 if the nearest surface it hits belongs to an object moving at that instant, 0 if
+it is static (walls, or a mover standing still), -1 if nothing returns (beyond the range, or a
+dropout). The :class:`Sensor` may have any field of view and a sweep time (skewed scans); the
+:class:`OdometryNoise` adds drift, errors that grow with the turn rate, and laser-odometry
+timing faults (a time offset, jittered stamps). Everything random is drawn from generators
+seeded by ``seed``, so a scene is the same every time.
 """
 
 from __future__ import annotations
@@ -16,14 +20,16 @@ import math
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..io.text import beam_angles
 from ..log import LaserLog
 from .demo import Scene
 from .raycast import cast_boxes, cast_circles, cast_segments
+from .trajectory import Trajectory
 
 __all__ = [
     "World", "Mover", "Sensor", "OdometryNoise", "Scene", "simulate", "follow_path",
-    "travelled", "odometry", "LEG_RADIUS_M",
+    "travelled", "odometry", "cast_scene", "sensor_angles", "LEG_RADIUS_M", "FINE_DT_S",
 ]
 
 LEG_RADIUS_M = 0.07  # a leg seen by a laser at knee height
@@ -31,6 +37,8 @@ HIP_HALF_WIDTH_M = 0.12  # legs are this far either side of the walking line
 STRIDE_M = 1.3  # distance walked per full gait cycle
 SWING_M = 0.15  # amplitude of a leg's swing along the walking direction
 LOOKAHEAD_M = 0.3  # headings point at the path this far ahead (smooth turns at corners)
+FINE_DT_S = 0.01  # time step of the true trajectory the odometry is integrated on (timing faults)
+OMEGA_REF_RAD_S = 1.0  # turn rate at which the slip terms of OdometryNoise have their nominal size
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,7 +79,14 @@ class Mover:
 
 @dataclasses.dataclass(frozen=True)
 class Sensor:
-    """The laser: ``n_beams`` over a half circle (the text log's convention), metres."""
+    """The laser, metres and seconds.
+
+    Beam i points at ``-fov_rad/2 + i*fov_rad/n_beams`` in the laser frame (:func:`sensor_angles`);
+    the default ``fov_rad = pi`` is the text log's half circle (:func:`dynslam_jax.io.text.beam_angles`).
+    With ``scan_time_s > 0`` the sweep takes that long: beam i of the scan acquired at t fires at
+    ``t + (i/n_beams) scan_time_s`` from the true pose of that instant (a skewed scan), and sees
+    the movers where they are then; the log still records one pose per scan.
+    """
 
     n_beams: int = 180
     max_range_m: float = 30.0  # surfaces farther than this give no return
@@ -79,16 +94,34 @@ class Sensor:
     range_noise_per_m: float = 0.0005  # growth of that standard deviation per metre of range
     dropout: float = 0.005  # probability that a beam returns nothing
     dt_s: float = 0.2  # time between scans
+    fov_rad: float = math.pi  # field of view
+    scan_time_s: float = 0.0  # duration of one sweep (0: every beam at the scan's instant)
 
 
 @dataclasses.dataclass(frozen=True)
 class OdometryNoise:
-    """Odometry error per step, as a random walk plus biases.
+    """How the logged laser poses differ from the truth: odometry error per step (a random
+    walk plus biases), errors that grow with the turn rate, and laser-odometry timing.
 
-    A step of true length ds (metres) and turn dtheta (radians), in the robot's frame, is read
-    as ``dx (1 + scale_bias) + N(0, trans_sigma^2 ds)``, ``dy + N(0, trans_sigma^2 ds)``,
-    ``dtheta + rot_bias ds + N(0, rot_sigma^2 ds + turn_sigma^2 |dtheta|)``: errors grow like
-    the square root of the distance (random) plus linearly (biases).
+    A step of true length ds (metres) and turn dtheta (radians) over dt seconds, in the robot's
+    frame, at turn rate omega = dtheta/dt and r = |omega| / (1 rad/s), is read as
+
+    - ``dx (1 + scale_bias) + N(0, trans_sigma^2 ds)``,
+    - ``dy + N(0, trans_sigma^2 ds) + N(0, (lateral_slip r)^2 |dtheta|)``,
+    - ``dtheta (1 + turn_scale_bias) + rot_bias ds + N(0, rot_sigma^2 ds + turn_sigma^2 |dtheta|
+      + (slip_per_rad r)^2 |dtheta|)``:
+
+    errors grow like the square root of the distance or angle (random) plus linearly (biases);
+    a turn of 1 rad at 1 rad/s adds ``slip_per_rad`` of heading noise (std), at 2 rad/s twice that.
+
+    Timing: scans are acquired every ``Sensor.dt_s``; scan k's stamp is its acquisition time
+    plus ``time_offset_s`` plus U(-stamp_jitter_s, stamp_jitter_s) (``stamp_jitter_s <
+    dt_s / 2`` keeps stamps strictly increasing), and its logged pose is the odometry at that
+    stamp: while turning at omega, the logged heading leads the truth by about omega
+    time_offset_s. The log's stamps are these stamps.
+
+    With every timing and turn term 0 (the defaults) the odometry is integrated on the scan
+    times; otherwise on a fine grid of :data:`FINE_DT_S` and read at the stamps.
     """
 
     trans_sigma_m_per_sqrt_m: float = 0.01
@@ -96,6 +129,19 @@ class OdometryNoise:
     turn_sigma_rad_per_sqrt_rad: float = 0.02
     rot_bias_rad_per_m: float = 0.002
     scale_bias: float = 0.0
+    turn_scale_bias: float = 0.0  # rotation read as (1 + turn_scale_bias) times the truth
+    slip_per_rad: float = 0.0  # heading noise std per sqrt(rad) turned, at 1 rad/s (grows with |omega|)
+    lateral_slip_m_per_rad: float = 0.0  # sideways position noise std per sqrt(rad), at 1 rad/s
+    time_offset_s: float = 0.0  # a scan is acquired this long before its stamp
+    stamp_jitter_s: float = 0.0  # half-width of the uniform error of each stamp
+
+    @property
+    def turn_faults(self) -> bool:
+        return bool(self.turn_scale_bias or self.slip_per_rad or self.lateral_slip_m_per_rad)
+
+    @property
+    def timing_faults(self) -> bool:
+        return bool(self.time_offset_s or self.stamp_jitter_s)
 
 
 # ------------------------------------------------------------------------------ kinematics
@@ -167,9 +213,14 @@ def increments(poses: np.ndarray) -> np.ndarray:
     return np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], dth], axis=1)
 
 
-def odometry(true_poses: np.ndarray, noise: OdometryNoise, rng: np.random.Generator) -> np.ndarray:
+def odometry(true_poses: np.ndarray, noise: OdometryNoise, rng: np.random.Generator,
+             times: np.ndarray | None = None) -> np.ndarray:
     """(N, 3) odometry: the true steps read with :class:`OdometryNoise`, integrated from the
-    true first pose (so it drifts)."""
+    true first pose (so it drifts).
+
+    ``times`` (N,) seconds of the poses are needed for the terms that grow with the turn rate
+    (``noise.turn_faults``); the timing terms are applied by :func:`simulate`, not here.
+    """
     inc = increments(true_poses)
     ds = np.hypot(inc[:, 0], inc[:, 1])
     z = rng.standard_normal((len(inc), 3))
@@ -178,6 +229,14 @@ def odometry(true_poses: np.ndarray, noise: OdometryNoise, rng: np.random.Genera
     read[:, 1] = inc[:, 1] + noise.trans_sigma_m_per_sqrt_m * np.sqrt(ds) * z[:, 1]
     rot_sd = np.sqrt(noise.rot_sigma_rad_per_sqrt_m**2 * ds + noise.turn_sigma_rad_per_sqrt_rad**2 * np.abs(inc[:, 2]))
     read[:, 2] = inc[:, 2] + noise.rot_bias_rad_per_m * ds + rot_sd * z[:, 2]
+    if noise.turn_faults:
+        if times is None or len(times) != len(true_poses):
+            raise ValueError("odometry: turn-rate terms need the times (N,) of the poses")
+        turn = np.abs(inc[:, 2])
+        rate = turn / np.maximum(np.diff(times), 1e-9) / OMEGA_REF_RAD_S
+        z2 = rng.standard_normal((len(inc), 2))
+        read[:, 2] += noise.turn_scale_bias * inc[:, 2] + noise.slip_per_rad * rate * np.sqrt(turn) * z2[:, 0]
+        read[:, 1] += noise.lateral_slip_m_per_rad * rate * np.sqrt(turn) * z2[:, 1]
     out = np.empty_like(true_poses)
     out[0] = true_poses[0]
     for k in range(len(inc)):
@@ -217,42 +276,195 @@ def _mover_states(movers: list[Mover], t: np.ndarray):
             np.array(car_half, float).reshape(-1, 2), np.array(car_owner, int), moving)
 
 
-def cast_scene(world: World, movers: list[Mover], poses: np.ndarray, t: np.ndarray, angles: np.ndarray):
-    """True range (N, B) of every beam from the true laser poses (N, 3) at times t (N,), and
-    whether the surface hit is an object moving at that instant (N, B) bool."""
+def sensor_angles(sensor: Sensor) -> np.ndarray:
+    """(n_beams,) beam directions in the laser frame, radians: ``-fov/2 + i fov/n_beams``
+    (for ``fov_rad = pi`` exactly :func:`dynslam_jax.io.text.beam_angles`)."""
+    if sensor.fov_rad == math.pi:
+        return beam_angles(sensor.n_beams)
+    return -sensor.fov_rad / 2 + np.arange(sensor.n_beams, dtype=np.float64) * (sensor.fov_rad / sensor.n_beams)
+
+
+_DIRECT_PAIRS = 1 << 21  # up to this many ray x shape pairs: one call (the small scenes)
+_CHUNK_PAIRS = 1 << 15  # beyond: chunks of about this many pairs (their temporaries stay in cache)
+_CONES_PER_SCAN = 12  # wall culling groups a scan's neighbouring beams into this many cones
+
+
+def _chunk_bounds(n: int, b: int, per: int) -> tuple[np.ndarray, np.ndarray]:
+    """Start and stop (flat ray indices) of chunks of ``per`` neighbouring beams within each scan."""
+    starts = (np.arange(n)[:, None] * b + np.arange(0, b, per)[None, :]).reshape(-1)
+    return starts, np.minimum(starts + per, (starts // b + 1) * b)
+
+
+def _walls_in_cones(segments: np.ndarray, origins: np.ndarray, dirs: np.ndarray, starts: np.ndarray,
+                    max_range_m: float) -> np.ndarray:
+    """(C, S) bool: which segments a ray of each chunk of rays (flat origins, dirs (R, 2);
+    chunk c = rays starts[c]:starts[c+1]) might hit within ``max_range_m``.
+
+    Conservative: the rays of a chunk start within rho of their mean origin and point within
+    alpha of their mean direction m, so every such ray stays inside the cone of half-angle
+    alpha about m whose apex lies rho / sin(alpha) behind the mean origin; a segment that
+    misses that cone, or lies farther than max_range + rho, cannot be hit.
+    """
+    counts = np.diff(np.r_[starts, len(origins)])
+    centre = np.add.reduceat(origins, starts, axis=0) / counts[:, None]
+    owner = np.repeat(np.arange(len(starts)), counts)
+    rho = np.maximum.reduceat(np.linalg.norm(origins - centre[owner], axis=1), starts) + 1e-6
+    m = np.add.reduceat(dirs, starts, axis=0)
+    norm = np.linalg.norm(m, axis=1)
+    m = m / np.maximum(norm, 1e-12)[:, None]
+    cos_a = np.minimum.reduceat(np.einsum("rk,rk->r", dirs, m[owner]), starts)
+    alpha = np.arccos(np.clip(cos_a, -1.0, 1.0)) + 1e-6
+    a, e = segments[None, :, :2], segments[None, :, 2:]
+    w = a - centre[:, None, :]
+    ab = e - a
+    t = np.clip(np.einsum("csk,csk->cs", -w, ab) / np.maximum(np.einsum("csk,csk->cs", ab, ab), 1e-18), 0.0, 1.0)
+    near = np.linalg.norm(w + t[..., None] * ab, axis=-1) <= max_range_m + rho[:, None]
+    narrow = alpha < math.radians(80)
+    sa = np.sin(np.where(narrow, alpha, 1.0))
+    apex = centre - (rho / sa)[:, None] * m
+    keep = np.ones(near.shape, bool)
+    lo = np.zeros(near.shape)
+    hi = np.ones(near.shape)
+    for sign in (1.0, -1.0):  # the cone's two sides, as half-planes n . (q - apex) >= 0
+        ca, sn = np.cos(sign * alpha), np.sin(sign * alpha)
+        side = np.stack([ca * m[:, 0] - sn * m[:, 1], sn * m[:, 0] + ca * m[:, 1]], axis=1)  # boundary ray
+        normal = sign * np.stack([side[:, 1], -side[:, 0]], axis=1)  # pointing into the cone
+        fa = np.einsum("csk,ck->cs", a - apex[:, None, :], normal)
+        fb = np.einsum("csk,ck->cs", e - apex[:, None, :], normal)
+        keep &= (fa >= 0) | (fb >= 0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cross = fa / (fa - fb)
+        lo = np.where((fa < 0) & (fb >= 0), np.maximum(lo, cross), lo)
+        hi = np.where((fa >= 0) & (fb < 0), np.minimum(hi, cross), hi)
+    in_cone = keep & (lo <= hi + 1e-9)
+    return near & (in_cone | ~narrow[:, None])
+
+
+def _cast_walls(segments: np.ndarray, origins: np.ndarray, dirs: np.ndarray, max_range_m: float) -> np.ndarray:
+    """Distance (N, B) along rays from origins (N, B, 2) in directions (N, B, 2) to the
+    nearest segment: :func:`cast_segments`, in one call for small problems, else per chunk of
+    neighbouring beams against the segments that chunk can reach (:func:`_walls_in_cones`);
+    rays that return nothing within ``max_range_m`` may then read +inf instead of a farther hit."""
+    n, b = origins.shape[:2]
+    o, d = origins.reshape(-1, 2), dirs.reshape(-1, 2)
+    if n * b * len(segments) <= _DIRECT_PAIRS or not math.isfinite(max_range_m):
+        return cast_segments(o, d, segments).reshape(n, b)
+    starts, stops = _chunk_bounds(n, b, max(1, -(-b // _CONES_PER_SCAN)))
+    out = np.empty(n * b)
+    batch = max(1, _CHUNK_PAIRS * 4 // (len(segments) * (stops[0] - starts[0])))  # chunks per culling call
+    for c0 in range(0, len(starts), batch):
+        sel = slice(c0, c0 + batch)
+        first, last = starts[sel][0], stops[sel][-1]
+        keep = _walls_in_cones(segments, o[first:last], d[first:last], starts[sel] - first, max_range_m)
+        for k, (a, z) in enumerate(zip(starts[sel], stops[sel])):
+            out[a:z] = cast_segments(o[a:z], d[a:z], segments[keep[k]])
+    return out.reshape(n, b)
+
+
+def _cast_static(fn, origins: np.ndarray, dirs: np.ndarray, *shape_args) -> np.ndarray:
+    """Nearest distance (N, B) to static circles or boxes (``fn`` = cast_circles/cast_boxes),
+    in chunks of rays for large problems."""
+    n, b = origins.shape[:2]
+    k = len(shape_args[0])
+    if n * b * k <= _DIRECT_PAIRS:
+        return fn(origins, dirs, *shape_args)[0]
+    o, d = origins.reshape(-1, 2), dirs.reshape(-1, 2)
+    step = max(1, _CHUNK_PAIRS // k)
+    out = np.empty(n * b)
+    for a in range(0, n * b, step):
+        out[a:a + step] = fn(o[a:a + step], d[a:a + step], *shape_args)[0]
+    return out.reshape(n, b)
+
+
+def cast_scene(world: World, movers: list[Mover], poses: np.ndarray, t: np.ndarray, angles: np.ndarray,
+               *, max_range_m: float = math.inf):
+    """True range (N, B) of every beam and whether the surface hit is an object moving at that
+    instant (N, B) bool.
+
+    Either every beam of a scan at once: true laser poses (N, 3) at times t (N,); or skewed
+    scans, each beam from its own pose and instant: poses (N, B, 3), t (N, B). ``angles`` (B,)
+    are the beams in the laser frame. Walls beyond ``max_range_m`` may be skipped (+inf).
+    """
+    if poses.ndim == 3:
+        return _cast(world, movers, poses[..., :2], poses[..., 2] + angles[None, :], np.asarray(t), max_range_m)
     n, b = len(poses), len(angles)
-    ang = poses[:, 2:3] + angles[None, :]
+    return _cast(world, movers, np.broadcast_to(poses[:, None, :2], (n, b, 2)), poses[:, 2:3] + angles[None, :], t,
+                 max_range_m)
+
+
+def _cast(world: World, movers: list[Mover], origins: np.ndarray, ang: np.ndarray, t: np.ndarray, max_range_m: float):
+    """Rays (N, B) from origins (N, B, 2) at absolute angles ang (N, B); movers at times t (N,)
+    (one instant per scan) or (N, B) (per beam)."""
+    n, b = ang.shape
     dirs = np.stack([np.cos(ang), np.sin(ang)], axis=-1)  # (N, B, 2)
-    origins = np.broadcast_to(poses[:, None, :2], (n, b, 2))
-    d_static = cast_segments(origins.reshape(-1, 2), dirs.reshape(-1, 2), world.segments).reshape(n, b)
+    d_static = _cast_walls(world.segments, origins, dirs, max_range_m)
     if len(world.pillars):
-        d, _ = cast_circles(origins, dirs, world.pillars[:, :2], world.pillars[:, 2])
+        d = _cast_static(cast_circles, origins, dirs, world.pillars[:, :2], world.pillars[:, 2])
         d_static = np.minimum(d_static, d)
     if len(world.boxes):
-        d, _ = cast_boxes(origins, dirs, world.boxes[:, :2], world.boxes[:, 2], world.boxes[:, 3:5])
+        d = _cast_static(cast_boxes, origins, dirs, world.boxes[:, :2], world.boxes[:, 2], world.boxes[:, 3:5])
         d_static = np.minimum(d_static, d)
+    if t.ndim == 2:  # per-beam instants: every ray is its own "scan" of one beam for the movers
+        o, dr, tt = origins.reshape(n * b, 1, 2), dirs.reshape(n * b, 1, 2), t.reshape(-1)
+    else:
+        o, dr, tt = origins, dirs, t
+    d_move, moving_hit = _cast_movers(movers, o, dr, tt)
+    d_move, moving_hit = d_move.reshape(n, b), moving_hit.reshape(n, b)
+    dist = np.minimum(d_static, d_move)
+    dyn = moving_hit & (d_move < d_static)
+    return dist, dyn
+
+
+def _cast_movers(movers: list[Mover], origins: np.ndarray, dirs: np.ndarray, t: np.ndarray):
+    """Distance (N, B) to the nearest mover surface from rays (N, B, 2) at times t (N,), and
+    whether that mover is moving then."""
+    n, b = origins.shape[:2]
     legs, leg_owner, cars, car_heading, car_half, car_owner, moving = _mover_states(movers, t)
     # A walker does not walk through the robot: a leg around the laser is not seen.
-    inside = np.linalg.norm(legs - poses[:, None, :2], axis=-1) < LEG_RADIUS_M + 0.05
+    inside = np.linalg.norm(legs - origins[:, :1, :], axis=-1) < LEG_RADIUS_M + 0.05
     legs = np.where(inside[..., None], 1e9, legs)
     d_leg, which_leg = cast_circles(origins, dirs, legs, np.full(legs.shape[1], LEG_RADIUS_M))
     d_car, which_car = cast_boxes(origins, dirs, cars, car_heading, car_half)
     rows = np.arange(n)[:, None]
     leg_moving = moving[rows, leg_owner[np.maximum(which_leg, 0)]] if len(leg_owner) else np.zeros((n, b), bool)
     car_moving = moving[rows, car_owner[np.maximum(which_car, 0)]] if len(car_owner) else np.zeros((n, b), bool)
-    dist = np.minimum(d_static, np.minimum(d_leg, d_car))
-    hit_leg = (d_leg <= d_car) & (d_leg < d_static)
-    hit_car = (d_car < d_leg) & (d_car < d_static)
-    dyn = (hit_leg & leg_moving & (which_leg >= 0)) | (hit_car & car_moving & (which_car >= 0))
-    return dist, dyn
+    hit_leg = (d_leg <= d_car) & (which_leg >= 0)
+    hit_car = (d_car < d_leg) & (which_car >= 0)
+    return np.minimum(d_leg, d_car), (hit_leg & leg_moving) | (hit_car & car_moving)
+
+
+def _check(sensor: Sensor, odom: OdometryNoise) -> None:
+    if not (0 < sensor.fov_rad <= 2 * math.pi):
+        raise ConfigError(f"fov_rad={sensor.fov_rad}: expected 0 < fov_rad <= 2 pi")
+    if not (0 <= sensor.scan_time_s <= sensor.dt_s):
+        raise ConfigError(f"scan_time_s={sensor.scan_time_s}: expected 0 <= scan_time_s <= dt_s={sensor.dt_s}")
+    if not (0 <= odom.stamp_jitter_s < sensor.dt_s / 2):
+        raise ConfigError(f"stamp_jitter_s={odom.stamp_jitter_s}: expected 0 <= stamp_jitter_s < dt_s / 2 "
+                          f"= {sensor.dt_s / 2:g} (stamps strictly increasing)")
+
+
+def _pose_function(robot_path, robot_speed_mps, robot_start_m: float, robot_loop: bool):
+    """times (M,) -> true laser poses (M, 3), heading unwrapped, for a Trajectory or a polyline."""
+    if isinstance(robot_path, Trajectory):
+        return robot_path.at
+    if robot_speed_mps is None:
+        raise ValueError("simulate: a polyline robot_path needs robot_speed_mps")
+
+    def at(times: np.ndarray) -> np.ndarray:
+        xy, heading = follow_path(robot_path, robot_start_m + robot_speed_mps * times, loop=robot_loop)
+        true = np.concatenate([xy, heading[:, None]], axis=1)
+        true[:, 2] = np.unwrap(true[:, 2])
+        return true
+
+    return at
 
 
 def simulate(
     world: World,
     movers: list[Mover],
-    robot_path: np.ndarray,
+    robot_path,
     *,
-    robot_speed_mps: float,
+    robot_speed_mps: float | None = None,
     n_scans: int,
     seed: int,
     sensor: Sensor = Sensor(),
@@ -263,16 +475,32 @@ def simulate(
 ) -> Scene:
     """Drive the robot along ``robot_path`` and record a labelled laser log.
 
-    Returns a :class:`Scene`: the log (odometry poses, noisy ranges; no-return beams invalid),
-    the truth (N, B) int8 (1 moving object, 0 static, -1 no return) and the true laser poses.
+    ``robot_path`` is either a (P, 2) polyline driven at ``robot_speed_mps`` from arc length
+    ``robot_start_m`` (headings from :func:`follow_path`), or a
+    :class:`~dynslam_jax.sim.trajectory.Trajectory` (true poses in time: turns, turns in place,
+    stops). Scans are acquired every ``sensor.dt_s`` from time 0 (later by
+    ``stamp_jitter_s - time_offset_s`` if that is positive, so that stamps are not negative).
+
+    Returns a :class:`Scene`: the log (odometry poses at the stamps, noisy ranges; no-return
+    beams invalid; stamps as in :class:`OdometryNoise`), the truth (N, B) int8 (1 moving
+    object, 0 static, -1 no return) and the true laser poses at the acquisition times (the
+    pose of beam 0 for a skewed scan).
     """
+    _check(sensor, odom)
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0x51]))
     t = np.arange(n_scans) * sensor.dt_s
-    xy, heading = follow_path(robot_path, robot_start_m + robot_speed_mps * t, loop=robot_loop)
-    true = np.concatenate([xy, heading[:, None]], axis=1)
-    true[:, 2] = np.unwrap(true[:, 2])
-    angles = beam_angles(sensor.n_beams)
-    dist, dyn = cast_scene(world, movers, true, t, angles)
+    t0 = max(0.0, odom.stamp_jitter_s - odom.time_offset_s)
+    if t0 > 0:
+        t = t + t0
+    pose_at = _pose_function(robot_path, robot_speed_mps, robot_start_m, robot_loop)
+    true = pose_at(t)
+    angles = sensor_angles(sensor)
+    if sensor.scan_time_s > 0:
+        t_beam = t[:, None] + (np.arange(sensor.n_beams) / sensor.n_beams * sensor.scan_time_s)[None, :]
+        beam_poses = pose_at(t_beam.reshape(-1)).reshape(n_scans, sensor.n_beams, 3)
+        dist, dyn = cast_scene(world, movers, beam_poses, t_beam, angles, max_range_m=sensor.max_range_m)
+    else:
+        dist, dyn = cast_scene(world, movers, true, t, angles, max_range_m=sensor.max_range_m)
     hit = np.isfinite(dist) & (dist < sensor.max_range_m)
     hit &= rng.random(dist.shape) >= sensor.dropout
     sd = sensor.range_noise_m + sensor.range_noise_per_m * np.where(hit, dist, 0.0)
@@ -280,6 +508,20 @@ def simulate(
     noisy = np.clip(noisy, 0.02, sensor.max_range_m - 1e-3)
     ranges = np.where(hit, noisy, sensor.max_range_m + 1.0).astype(np.float32)
     truth = np.where(hit, dyn.astype(np.int8), np.int8(-1)).astype(np.int8)
-    odo = odometry(true, odom, rng)
-    log = LaserLog(ranges_m=ranges, valid=hit, beam_angles_rad=angles, laser_poses=odo, stamps=t.copy(), source=source)
+    if odom.timing_faults or odom.turn_faults:
+        stamps = t + odom.time_offset_s
+        if odom.stamp_jitter_s > 0:
+            jitter_rng = np.random.default_rng(np.random.SeedSequence([seed, 0x52]))
+            stamps = stamps + jitter_rng.uniform(-odom.stamp_jitter_s, odom.stamp_jitter_s, n_scans)
+        if isinstance(robot_path, Trajectory):
+            grid, fine = robot_path.t, robot_path.poses
+        else:
+            grid = np.arange(int(math.ceil(stamps.max() / FINE_DT_S)) + 2) * FINE_DT_S
+            fine = pose_at(grid)
+        odo_fine = odometry(fine, odom, rng, times=grid)
+        odo = np.stack([np.interp(stamps, grid, odo_fine[:, j]) for j in range(3)], axis=1)
+    else:
+        stamps = t.copy()
+        odo = odometry(true, odom, rng)
+    log = LaserLog(ranges_m=ranges, valid=hit, beam_angles_rad=angles, laser_poses=odo, stamps=stamps, source=source)
     return Scene(log, truth, true)
