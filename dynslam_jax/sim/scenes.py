@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+import math
 from typing import Callable, NamedTuple
 
 import numpy as np
 
 from ..errors import ConfigError
+from .building import Layout, RouteKnobs, random_building, random_hall, robot_route, walkers
 from .demo import Scene
 from .raycast import box_segments
 from .world import Mover, OdometryNoise, Sensor, World, simulate
@@ -86,12 +88,14 @@ def _sensor(n_beams: int, max_range_m: float, range_noise_m: float, dropout: flo
     return Sensor(n_beams=n_beams, max_range_m=max_range_m, range_noise_m=range_noise_m, dropout=dropout, dt_s=dt_s)
 
 
-def _odom(drift: float) -> OdometryNoise:
-    """Odometry noise scaled by ``drift`` (1 = the defaults of :class:`OdometryNoise`)."""
+_DRIFT_FIELDS = ("trans_sigma_m_per_sqrt_m", "rot_sigma_rad_per_sqrt_m", "turn_sigma_rad_per_sqrt_rad", "rot_bias_rad_per_m")
+
+
+def _odom(drift: float, **faults: float) -> OdometryNoise:
+    """Odometry noise: the random walk and heading bias of :class:`OdometryNoise` scaled by
+    ``drift`` (1 = its defaults), plus turn and timing ``faults`` (its other fields)."""
     base = OdometryNoise()
-    return dataclasses.replace(
-        base, **{f.name: getattr(base, f.name) * drift for f in dataclasses.fields(base) if f.name != "scale_bias"}
-    )
+    return dataclasses.replace(base, **{name: getattr(base, name) * drift for name in _DRIFT_FIELDS}, **faults)
 
 
 # ------------------------------------------------------------------------------ families
@@ -245,3 +249,192 @@ def office(seed: int, *, n_scans: int = 120, n_people: int = 3, speed_mps: float
                     robot_speed_mps=robot_speed_mps, n_scans=n_scans, seed=seed,
                     sensor=_sensor(n_beams, max_range_m, range_noise_m, dropout, dt_s), odom=_odom(drift),
                     source=f"<scene office seed={seed}>")
+
+
+# ------------------------------------------------------------------------------ families whose geometry follows the seed
+
+SENSOR_FOVS_DEG = (180.0, 190.0, 240.0, 270.0)  # drawn for sensor='random' (SICK LMS/TiM, Hokuyo URG/UTM)
+SENSOR_SPACINGS_DEG = (0.25, 1.0 / 3.0, 0.5, 1.0)
+
+
+def _stream(seed: int, family: int, part: int) -> np.random.Generator:
+    """Independent generators per part (0 building, 1 robot route, 2 people, 3 sensor), so that
+    e.g. the static variant of a family, or another sensor, keeps the same building and route."""
+    return np.random.default_rng(np.random.SeedSequence([seed, family, part]))
+
+
+def _drawn_sensor(rng: np.random.Generator, mode: str, *, n_beams: int, fov_deg: float, max_range_m: float,
+                  range_noise_m: float, scan_time_s: float, dropout: float, dt_s: float) -> Sensor:
+    """The sensor of a family with ``sensor='random'|'default'``: explicit values (n_beams > 0,
+    fov_deg > 0, max_range_m > 0, range_noise_m >= 0, scan_time_s >= 0) win over the draw
+    ('random': FOV from SENSOR_FOVS_DEG, beam spacing from SENSOR_SPACINGS_DEG, range noise
+    0.005-0.03 m, max range 8-30 m, a sweep of 10-100 ms per turn) or over :class:`Sensor`'s
+    defaults ('default': 180 beams over 180 deg, 30 m, 0.01 m, no sweep)."""
+    if mode not in ("random", "default"):
+        raise ConfigError(f"sensor={mode!r}: expected 'random' or 'default'")
+    draw = dict(fov=float(rng.choice(SENSOR_FOVS_DEG)), spacing=float(rng.choice(SENSOR_SPACINGS_DEG)),
+                max_range=float(rng.uniform(8.0, 30.0)), noise=float(rng.uniform(0.005, 0.03)),
+                period=float(rng.uniform(0.01, 0.1)))
+    base = Sensor()
+    if mode == "default":
+        draw = dict(fov=180.0, spacing=180.0 / base.n_beams, max_range=base.max_range_m, noise=base.range_noise_m, period=0.0)
+    fov = fov_deg if fov_deg > 0 else draw["fov"]
+    if not (0 < fov <= 360):
+        raise ConfigError(f"fov_deg={fov}: expected 0 < fov_deg <= 360")
+    n = n_beams if n_beams > 0 else int(round(fov / draw["spacing"]))
+    sensor = _sensor(n, max_range_m if max_range_m > 0 else draw["max_range"],
+                     range_noise_m if range_noise_m >= 0 else draw["noise"], dropout, dt_s)
+    sweep = scan_time_s if scan_time_s >= 0 else min(draw["period"] * fov / 360.0, dt_s)
+    fov_rad = math.pi if fov == 180.0 else math.radians(fov)
+    return dataclasses.replace(sensor, fov_rad=fov_rad, scan_time_s=sweep)
+
+
+def _faults(dt_s: float, **faults: float) -> dict:
+    jitter = faults.get("stamp_jitter_s", 0.0)
+    if not (0 <= jitter < dt_s / 2):
+        raise ConfigError(f"stamp_jitter_s={jitter}: expected 0 <= stamp_jitter_s < dt_s / 2 = {dt_s / 2:g}")
+    return faults
+
+
+def _n_people(rng: np.random.Generator, lo: int, hi: int) -> int:
+    if not (0 <= lo <= hi):
+        raise ConfigError(f"min_people={lo}, max_people={hi}: expected 0 <= min_people <= max_people")
+    return int(rng.integers(lo, hi + 1))
+
+
+def _building_scene(name: str, family: int, seed: int, layout: Layout, route: RouteKnobs, *, n_scans: int,
+                    dt_s: float, people: tuple[int, int, float, float] | None, sensor: Sensor,
+                    odom: OdometryNoise) -> Scene:
+    """A scene in a random building: layout and route drawn from ``seed`` (streams of ``family``)."""
+    if n_scans < 1:
+        raise ConfigError(f"n_scans={n_scans}: expected >= 1")
+    building = random_building(_stream(seed, family, 0), layout)
+    duration = n_scans * dt_s + 1.0
+    traj, entered = robot_route(building, _stream(seed, family, 1), route, duration)
+    movers = []
+    if people is not None:
+        lo, hi, speed, stop_go = people
+        rng = _stream(seed, family, 2)
+        movers = walkers(building, rng, _n_people(rng, lo, hi), traj, entered, speed_mps=speed, stop_go_p=stop_go)
+    world = World(building.segments, pillars=building.pillars, boxes=building.boxes)
+    return simulate(world, movers, traj, n_scans=n_scans, seed=seed, sensor=sensor, odom=odom,
+                    source=f"<scene {name} seed={seed}>")
+
+
+ROOMS_LAYOUT = Layout()
+TURNING_LAYOUT = Layout(n_horizontal=(2,), n_vertical=(2, 3), length_m=(16.0, 24.0), width_m=(1.6, 2.6),
+                        spacing_m=(4.0, 7.0), cross_spacing_m=4.5, stub_m=(3.0, 6.0), open_area_p=0.2)
+
+
+def _rooms(name: str, seed: int, people, *, n_scans, dt_s, robot_speed_mps, turn_rate_rad_s, p_in_place, sensor,
+           n_beams, fov_deg, max_range_m, range_noise_m, scan_time_s, dropout, drift, turn_scale_bias, slip_per_rad,
+           lateral_slip_m_per_rad, time_offset_s, stamp_jitter_s) -> Scene:
+    sens = _drawn_sensor(_stream(seed, 7, 3), sensor, n_beams=n_beams, fov_deg=fov_deg, max_range_m=max_range_m,
+                         range_noise_m=range_noise_m, scan_time_s=scan_time_s, dropout=dropout, dt_s=dt_s)
+    odom = _odom(drift, **_faults(dt_s, turn_scale_bias=turn_scale_bias, slip_per_rad=slip_per_rad,
+                                  lateral_slip_m_per_rad=lateral_slip_m_per_rad, time_offset_s=time_offset_s,
+                                  stamp_jitter_s=stamp_jitter_s))
+    knobs = RouteKnobs(speed_mps=robot_speed_mps, turn_rate_rad_s=turn_rate_rad_s, p_in_place=p_in_place)
+    return _building_scene(name, 7, seed, ROOMS_LAYOUT, knobs, n_scans=n_scans, dt_s=dt_s, people=people,
+                           sensor=sens, odom=odom)
+
+
+@_family("rooms", "a random building per seed (corridors, rooms, doors, furniture, pillars, open areas), "
+                  "2-6 people, a turning robot, a sensor drawn per seed")
+def rooms(seed: int, *, n_scans: int = 150, dt_s: float = 0.2, min_people: int = 2, max_people: int = 6,
+          speed_mps: float = 1.1, stop_go_p: float = 0.4, robot_speed_mps: float = 0.5, turn_rate_rad_s: float = 1.3,
+          p_in_place: float = 0.4, sensor: str = "random", n_beams: int = 0, fov_deg: float = 0.0,
+          max_range_m: float = 0.0, range_noise_m: float = -1.0, scan_time_s: float = -1.0, dropout: float = 0.005,
+          drift: float = 1.0, turn_scale_bias: float = 0.0, slip_per_rad: float = 0.0,
+          lateral_slip_m_per_rad: float = 0.0, time_offset_s: float = 0.0, stamp_jitter_s: float = 0.0) -> Scene:
+    """Sensor: ``sensor='random'`` draws FOV, beam spacing, range noise, max range and sweep time
+    per seed, ``'default'`` takes :class:`Sensor`'s; n_beams, fov_deg, max_range_m (> 0) and
+    range_noise_m, scan_time_s (>= 0) given explicitly win."""
+    return _rooms("rooms", seed, (min_people, max_people, speed_mps, stop_go_p), n_scans=n_scans, dt_s=dt_s,
+                  robot_speed_mps=robot_speed_mps, turn_rate_rad_s=turn_rate_rad_s, p_in_place=p_in_place,
+                  sensor=sensor, n_beams=n_beams, fov_deg=fov_deg, max_range_m=max_range_m,
+                  range_noise_m=range_noise_m, scan_time_s=scan_time_s, dropout=dropout, drift=drift,
+                  turn_scale_bias=turn_scale_bias, slip_per_rad=slip_per_rad,
+                  lateral_slip_m_per_rad=lateral_slip_m_per_rad, time_offset_s=time_offset_s,
+                  stamp_jitter_s=stamp_jitter_s)
+
+
+@_family("rooms_static", "the buildings, robot routes and sensors of 'rooms' (same seed, same world), no movers")
+def rooms_static(seed: int, *, n_scans: int = 150, dt_s: float = 0.2, robot_speed_mps: float = 0.5,
+                 turn_rate_rad_s: float = 1.3, p_in_place: float = 0.4, sensor: str = "random", n_beams: int = 0,
+                 fov_deg: float = 0.0, max_range_m: float = 0.0, range_noise_m: float = -1.0,
+                 scan_time_s: float = -1.0, dropout: float = 0.005, drift: float = 1.0, turn_scale_bias: float = 0.0,
+                 slip_per_rad: float = 0.0, lateral_slip_m_per_rad: float = 0.0, time_offset_s: float = 0.0,
+                 stamp_jitter_s: float = 0.0) -> Scene:
+    return _rooms("rooms_static", seed, None, n_scans=n_scans, dt_s=dt_s, robot_speed_mps=robot_speed_mps,
+                  turn_rate_rad_s=turn_rate_rad_s, p_in_place=p_in_place, sensor=sensor, n_beams=n_beams,
+                  fov_deg=fov_deg, max_range_m=max_range_m, range_noise_m=range_noise_m, scan_time_s=scan_time_s,
+                  dropout=dropout, drift=drift, turn_scale_bias=turn_scale_bias, slip_per_rad=slip_per_rad,
+                  lateral_slip_m_per_rad=lateral_slip_m_per_rad, time_offset_s=time_offset_s,
+                  stamp_jitter_s=stamp_jitter_s)
+
+
+def _turning(name: str, seed: int, people, *, n_scans, dt_s, robot_speed_mps, turn_rate_rad_s, p_in_place, n_beams,
+             max_range_m, range_noise_m, dropout, drift, turn_scale_bias, slip_per_rad, lateral_slip_m_per_rad,
+             time_offset_s, stamp_jitter_s) -> Scene:
+    sens = _sensor(n_beams, max_range_m, range_noise_m, dropout, dt_s)
+    odom = _odom(drift, **_faults(dt_s, turn_scale_bias=turn_scale_bias, slip_per_rad=slip_per_rad,
+                                  lateral_slip_m_per_rad=lateral_slip_m_per_rad, time_offset_s=time_offset_s,
+                                  stamp_jitter_s=stamp_jitter_s))
+    knobs = RouteKnobs(speed_mps=robot_speed_mps, turn_rate_rad_s=turn_rate_rad_s, p_turn=0.9, p_room=0.25,
+                       p_in_place=p_in_place, lead_in_m=(1.0, 3.0))
+    return _building_scene(name, 9, seed, TURNING_LAYOUT, knobs, n_scans=n_scans, dt_s=dt_s, people=people,
+                           sensor=sens, odom=odom)
+
+
+@_family("turning", "narrow corridor loops, sharp turns and turns in place, a 40 ms laser-odometry offset, "
+                    "+-30 ms stamp jitter, turn scale bias and slip (robotdata5's failure), a few people")
+def turning(seed: int, *, n_scans: int = 150, dt_s: float = 0.1, min_people: int = 2, max_people: int = 4,
+            speed_mps: float = 1.1, stop_go_p: float = 0.3, robot_speed_mps: float = 0.6,
+            turn_rate_rad_s: float = 1.3, p_in_place: float = 0.6, n_beams: int = 180, max_range_m: float = 30.0,
+            range_noise_m: float = 0.01, dropout: float = 0.005, drift: float = 1.0, turn_scale_bias: float = 0.03,
+            slip_per_rad: float = 0.03, lateral_slip_m_per_rad: float = 0.01, time_offset_s: float = 0.04,
+            stamp_jitter_s: float = 0.03) -> Scene:
+    return _turning("turning", seed, (min_people, max_people, speed_mps, stop_go_p), n_scans=n_scans, dt_s=dt_s,
+                    robot_speed_mps=robot_speed_mps, turn_rate_rad_s=turn_rate_rad_s, p_in_place=p_in_place,
+                    n_beams=n_beams, max_range_m=max_range_m, range_noise_m=range_noise_m, dropout=dropout,
+                    drift=drift, turn_scale_bias=turn_scale_bias, slip_per_rad=slip_per_rad,
+                    lateral_slip_m_per_rad=lateral_slip_m_per_rad, time_offset_s=time_offset_s,
+                    stamp_jitter_s=stamp_jitter_s)
+
+
+@_family("turning_static", "the worlds, routes and odometry faults of 'turning' (same seed), no movers")
+def turning_static(seed: int, *, n_scans: int = 150, dt_s: float = 0.1, robot_speed_mps: float = 0.6,
+                   turn_rate_rad_s: float = 1.3, p_in_place: float = 0.6, n_beams: int = 180,
+                   max_range_m: float = 30.0, range_noise_m: float = 0.01, dropout: float = 0.005,
+                   drift: float = 1.0, turn_scale_bias: float = 0.03, slip_per_rad: float = 0.03,
+                   lateral_slip_m_per_rad: float = 0.01, time_offset_s: float = 0.04,
+                   stamp_jitter_s: float = 0.03) -> Scene:
+    return _turning("turning_static", seed, None, n_scans=n_scans, dt_s=dt_s, robot_speed_mps=robot_speed_mps,
+                    turn_rate_rad_s=turn_rate_rad_s, p_in_place=p_in_place, n_beams=n_beams,
+                    max_range_m=max_range_m, range_noise_m=range_noise_m, dropout=dropout, drift=drift,
+                    turn_scale_bias=turn_scale_bias, slip_per_rad=slip_per_rad,
+                    lateral_slip_m_per_rad=lateral_slip_m_per_rad, time_offset_s=time_offset_s,
+                    stamp_jitter_s=stamp_jitter_s)
+
+
+@_family("hall", "a big hall per seed: walls 15-40 m away, long grazing partitions, rows of pillars, "
+                 "a few people; the robot turns in place")
+def hall(seed: int, *, n_scans: int = 150, dt_s: float = 0.2, min_people: int = 2, max_people: int = 5,
+         speed_mps: float = 1.1, stop_go_p: float = 0.3, robot_speed_mps: float = 0.5, turn_rate_rad_s: float = 1.3,
+         p_in_place: float = 0.8, n_beams: int = 360, max_range_m: float = 50.0, range_noise_m: float = 0.02,
+         dropout: float = 0.005, drift: float = 1.0, turn_scale_bias: float = 0.0, slip_per_rad: float = 0.0,
+         lateral_slip_m_per_rad: float = 0.0, time_offset_s: float = 0.0, stamp_jitter_s: float = 0.0) -> Scene:
+    if n_scans < 1:
+        raise ConfigError(f"n_scans={n_scans}: expected >= 1")
+    sens = _sensor(n_beams, max_range_m, range_noise_m, dropout, dt_s)
+    odom = _odom(drift, **_faults(dt_s, turn_scale_bias=turn_scale_bias, slip_per_rad=slip_per_rad,
+                                  lateral_slip_m_per_rad=lateral_slip_m_per_rad, time_offset_s=time_offset_s,
+                                  stamp_jitter_s=stamp_jitter_s))
+    knobs = RouteKnobs(speed_mps=robot_speed_mps, turn_rate_rad_s=turn_rate_rad_s, p_in_place=p_in_place)
+    rng = _stream(seed, 8, 0)
+    segs, pillars, boxes, traj, people = random_hall(rng, knobs, n_scans * dt_s + 1.0,
+                                                     _n_people(rng, min_people, max_people),
+                                                     speed_mps=speed_mps, stop_go_p=stop_go_p)
+    return simulate(World(segs, pillars=pillars, boxes=boxes), people, traj, n_scans=n_scans, seed=seed, sensor=sens,
+                    odom=odom, source=f"<scene hall seed={seed}>")
