@@ -363,14 +363,17 @@ def simulate(
     """Generate a labelled synthetic scene.
 
     Writes [cyan]SCENE-seedN.log[/cyan] (CARMEN text log, odometry poses: every command reads
-    it), [cyan]SCENE-seedN.truth.npz[/cyan] (true labels, the labels contract) and
-    [cyan]SCENE-seedN.tum[/cyan] (true laser poses, TUM: t x y z qx qy qz qw).
+    it; [cyan]SCENE-seedN.mcap[/cyan] instead for a sensor the text log cannot hold, e.g. a
+    270 deg field of view), [cyan]SCENE-seedN.truth.npz[/cyan] (true labels, the labels
+    contract) and [cyan]SCENE-seedN.tum[/cyan] (true laser poses, TUM: t x y z qx qy qz qw).
 
     [bold]Examples[/bold]
 
       dynslam simulate crowd -o scenes --seed 3
 
       dynslam simulate street -o scenes --set car_speed_mps=15 --set n_cars=12
+
+      dynslam simulate rooms -o scenes --seed 3 --set sensor=default
     """
     from .errors import DynslamError
     from .sim import SCENES, make_scene, scene_params, write_scene

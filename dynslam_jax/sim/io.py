@@ -1,4 +1,9 @@
-"""Writing a simulated scene: the text log, the true labels and the true laser poses."""
+"""Writing a simulated scene: the log, the true labels and the true laser poses.
+
+The log is the CARMEN text log when the sensor is the text format's (beam i at
+``-pi/2 + i pi/n``, :func:`dynslam_jax.io.text.beam_angles`), else a ROS 2 MCAP (LaserScan
+keeps angle_min and angle_increment), which every command reads too.
+"""
 
 from __future__ import annotations
 
@@ -9,16 +14,22 @@ import numpy as np
 
 from ..io.atomic import all_or_nothing, atomic_path
 from ..io.labels import write_labels
-from ..io.text import write_text_log
+from ..io.text import beam_angles, write_text_log
+from ..log import LaserLog
 from .demo import Scene
 
-__all__ = ["write_scene", "write_tum", "scene_paths"]
+__all__ = ["write_scene", "write_tum", "scene_paths", "log_suffix"]
 
 
-def scene_paths(directory: str | Path, stem: str) -> dict[str, Path]:
+def log_suffix(log: LaserLog) -> str:
+    """'.log' if the text format holds the log's beam angles exactly, else '.mcap'."""
+    return ".log" if np.array_equal(log.beam_angles_rad, beam_angles(log.n_beams)) else ".mcap"
+
+
+def scene_paths(directory: str | Path, stem: str, log_ext: str = ".log") -> dict[str, Path]:
     """Where :func:`write_scene` puts the log, the truth labels and the TUM poses."""
     d = Path(directory)
-    return {"log": d / f"{stem}.log", "truth": d / f"{stem}.truth.npz", "poses": d / f"{stem}.tum"}
+    return {"log": d / f"{stem}{log_ext}", "truth": d / f"{stem}.truth.npz", "poses": d / f"{stem}.tum"}
 
 
 def write_tum(path: str | Path, stamps: np.ndarray, poses: np.ndarray) -> None:
@@ -32,15 +43,23 @@ def write_tum(path: str | Path, stamps: np.ndarray, poses: np.ndarray) -> None:
 
 
 def write_scene(scene: Scene, directory: str | Path, stem: str, description: dict) -> dict[str, Path]:
-    """Write ``scene`` under ``directory`` as ``stem.log`` (CARMEN text, odometry poses),
-    ``stem.truth.npz`` (labels contract; ``params`` holds ``description``) and ``stem.tum``,
-    all three or none (``directory`` is created if missing).
+    """Write ``scene`` under ``directory`` as ``stem.log`` (CARMEN text, odometry poses; or
+    ``stem.mcap`` for a sensor the text log cannot express, see :func:`log_suffix`),
+    ``stem.truth.npz`` (labels contract; ``params`` holds ``description``) and ``stem.tum``
+    (the true pose of each scan, at the log's stamps), all three or none (``directory`` is
+    created if missing).
 
     Returns the paths by kind ('log', 'truth', 'poses').
     """
-    paths = scene_paths(directory, stem)
+    ext = log_suffix(scene.log)
+    paths = scene_paths(directory, stem, ext)
     with all_or_nothing(directory):  # the three files appear together or not at all
-        write_text_log(scene.log, paths["log"])
+        if ext == ".log":
+            write_text_log(scene.log, paths["log"])
+        else:
+            from ..io.mcap import write_mcap_log
+
+            write_mcap_log(scene.log, paths["log"], params_json=json.dumps(description, sort_keys=True))
         write_labels(paths["truth"], scene.truth, scene.log.stamps, json.dumps(description, sort_keys=True))
         write_tum(paths["poses"], scene.log.stamps, scene.true_poses)
     return paths
