@@ -642,17 +642,33 @@ def _person_path(b: Building, rng: np.random.Generator, pred: np.ndarray, dist: 
 
 
 def walkers(b: Building, rng: np.random.Generator, n_people: int, robot: Trajectory, robot_rooms: list[int],
-            *, speed_mps: float = 1.1, stop_go_p: float = 0.4, min_gap_m: float = 0.6) -> list[Mover]:
+            *, speed_mps: float = 1.1, stop_go_p: float = 0.4, min_gap_m: float = 0.45) -> list[Mover]:
     """``n_people`` people walking along the building's graph (some stop and go), each passing
     the robot no closer than ``min_gap_m`` (centre to laser) at any time of ``robot``. The first
-    one starts near the robot, so that movers are in view early."""
+    one starts in sight 2-8 m ahead of the robot and walks past it without stopping, so that a
+    mover is in view early."""
     dist, pred = _shortest(b)
     corridor = [i for i in range(len(b.nodes)) if b.node_room[i] < 0]
     rooms = [r for r in range(len(b.rooms)) if r not in robot_rooms]
     times = np.arange(0.0, robot.duration_s + 1e-9, 0.05)
     robot_xy = robot.at(times)[:, :2]
-    start_xy = robot.poses[0, :2]
+    start_xy, start_heading = robot.poses[0, :2], robot.poses[0, 2]
     lane_max = b.max_lane_m()
+    # The first person starts at a corridor node 2-8 m in front of the robot, in sight (8 m:
+    # the shortest range a drawn sensor has), as seen from where the robot is in its first
+    # 3 s (it may turn first), and walks towards a node behind the robot, past it.
+    near: list[int] = []
+    for x, y, heading in robot.at(np.arange(4.0)):
+        rel = b.nodes[corridor] - (x, y)
+        d0 = np.linalg.norm(rel, axis=1)
+        bearing = np.abs(np.angle(np.exp(1j * (np.arctan2(rel[:, 1], rel[:, 0]) - heading))))
+        near += [corridor[i] for i in np.nonzero((d0 > 2.0) & (d0 < 8.0) & (bearing < math.radians(70)))[0]
+                 if corridor[i] not in near
+                 and b.is_free(_sample_polyline(np.array([(x, y), b.nodes[corridor[i]]]), 0.05)).all()]
+    rel = b.nodes[corridor] - start_xy
+    d0 = np.linalg.norm(rel, axis=1)
+    bearing = np.abs(np.angle(np.exp(1j * (np.arctan2(rel[:, 1], rel[:, 0]) - start_heading))))
+    behind = [corridor[i] for i in np.argsort(d0) if bearing[i] > math.radians(110)][:3]
     people: list[Mover] = []
     for k in range(n_people):
         for _ in range(40):
@@ -665,19 +681,18 @@ def walkers(b: Building, rng: np.random.Generator, n_people: int, robot: Traject
                     places.append((r, p) if p is not None else int(rng.choice(corridor)))
                 else:
                     places.append(int(rng.choice(corridor)))
-            if k == 0:  # begin in view of the robot
-                d0 = np.linalg.norm(b.nodes[corridor] - start_xy, axis=1)
-                near = [corridor[i] for i in np.nonzero((d0 > 2.0) & (d0 < 12.0))[0]]
-                if near:
-                    places[0] = int(rng.choice(near))
-            lane = rng.choice([-1.0, 1.0]) * rng.uniform(min(0.45, lane_max), lane_max)
+            if k == 0 and near:  # begin in view of the robot
+                places[0] = int(rng.choice(near))
+                if behind:
+                    places[1] = int(rng.choice(behind))
+            lane = rng.choice([-1.0, 1.0]) * rng.uniform(min(0.5, lane_max), lane_max)
             path = _person_path(b, rng, pred, dist, places, lane)
             if path is None:
                 continue
             speed = speed_mps * rng.uniform(0.75, 1.25)
             total = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
             start = rng.uniform(0.0, 1.0) if k == 0 else rng.uniform(0.0, 2 * total)
-            if rng.random() < stop_go_p:
+            if rng.random() < stop_go_p and k > 0:  # the first one keeps walking
                 walk, stop = rng.uniform(2.0, 6.0), rng.uniform(1.0, 4.0)
                 mover = Mover("person", path, speed, start_m=start, walk_s=walk, stop_s=stop,
                               phase_s=rng.uniform(0.0, walk + stop))
@@ -782,7 +797,7 @@ def random_hall(rng: np.random.Generator, knobs: RouteKnobs, duration_s: float, 
             speed = speed_mps * rng.uniform(0.75, 1.25)
             total = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
             start = rng.uniform(0.0, 1.0) if k == 0 else rng.uniform(0.0, 2 * total)
-            if rng.random() < stop_go_p:
+            if rng.random() < stop_go_p and k > 0:  # the first one keeps walking
                 walk, stop = rng.uniform(2.0, 6.0), rng.uniform(1.0, 4.0)
                 mover = Mover("person", path, speed, start_m=start, walk_s=walk, stop_s=stop, phase_s=rng.uniform(0, walk + stop))
             else:

@@ -3,6 +3,13 @@
 Every family is a function ``fn(seed, **params) -> Scene`` whose keyword parameters (with
 their defaults, listed by :func:`scene_params`) set the density and speed of the movers, the
 sensor range and the noise. The same name, seed and parameters give the same scene.
+
+The first six families (corridor, crowd, street, stop_and_go, follow, office) have fixed
+rooms: the seed moves the people and the noise. In rooms, hall and turning (and their
+``_static`` variants, which share world, route and sensor with them per seed) the geometry
+itself is drawn from the seed (:mod:`.building`); the robot turns, some turns in place; rooms
+draws its sensor per seed too; turning adds the laser-odometry timing and turn faults of
+:class:`OdometryNoise` by default.
 """
 
 from __future__ import annotations
