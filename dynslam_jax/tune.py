@@ -291,13 +291,30 @@ def _hard_batch(batch, num, params: Params):
     return jax.vmap(one)(*_rows(batch))
 
 
+def _static_part(params: Params) -> Params:
+    """``params`` with every numeric field at its default: the part that is compiled in (a jit
+    static argument that does not change when only numeric values do)."""
+    base = Params()
+    return params.replace(**{n: getattr(base, n) for n in NumericParams._fields})
+
+
+def _pad(batch: tuple, chunk: int) -> tuple:
+    n = len(batch[0])
+    if n == chunk:
+        return batch
+    return tuple(np.concatenate([a, np.repeat(a[-1:], chunk - n, axis=0)]) for a in batch)
+
+
 def hard_labels(train: TrainWindows, params: Params, *, chunk: int = 64) -> np.ndarray:
-    """(W, B) labels the classifier gives the reference beams of the training windows."""
+    """(W, B) labels the classifier gives the reference beams of the training windows (one
+    compilation per window shape and static configuration, whatever the numeric values)."""
     num = params.numeric()
+    static = _static_part(params)
     out = []
     for s in range(0, len(train.dist), chunk):
-        b = tuple(jnp.asarray(a[s:s + chunk]) for a in train)
-        out.append(np.asarray(_hard_batch(b, num, params)))
+        part = tuple(a[s:s + chunk] for a in train)
+        b = tuple(jnp.asarray(a) for a in _pad(part, chunk))
+        out.append(np.asarray(_hard_batch(b, num, static))[: len(part[0])])
     return np.concatenate(out)
 
 
@@ -305,9 +322,10 @@ def agreement(train: TrainWindows, params: Params, soft: Softness = Softness(), 
     """Share of the players (beams with a return) where the surrogate's rounded P(dynamic) and the
     hard classifier's label agree, over the windows of ``train``."""
     hard = hard_labels(train, params, chunk=chunk)
-    num = params.numeric()
+    num, static = params.numeric(), _static_part(params)
     soft_p = np.concatenate([
-        np.asarray(_soft_batch(tuple(jnp.asarray(a[s:s + chunk]) for a in train), num, params, soft))
+        np.asarray(_soft_batch(tuple(jnp.asarray(a) for a in _pad(tuple(x[s:s + chunk] for x in train), chunk)),
+                               num, static, soft))[: min(chunk, len(train.dist) - s)]
         for s in range(0, len(train.dist), chunk)])
     valid = train.valid
     return float(np.mean((soft_p[valid] > 0.5) == (hard[valid] == 1)))

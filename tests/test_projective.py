@@ -168,13 +168,6 @@ def test_projective_features_match_the_readme_reference_on_random_windows(params
     for _ in range(8):
         window = list(_random_window(rng))
         ref = _reference(window, params)
-        # core/projective.py judges occlusion in the half-beam wedge left of a companion's
-        # first beam by beam 1, not by the nearest beam 0 (see the xfail test below): beams
-        # whose point falls there for some companion are left out of this comparison
-        wedge = ((ref["bearing"] >= -0.5) & (ref["bearing"] < 0)).any(axis=0)
-        if wedge.any():
-            window[1] = window[1] & ~wedge
-            ref = _reference(window, params)
         got = fn(*(jnp.asarray(a) for a in window))
         player, observed = np.asarray(got.player), np.asarray(got.observed)
         np.testing.assert_array_equal(player, ref["player"])
@@ -194,7 +187,6 @@ def test_projective_features_match_the_readme_reference_on_random_windows(params
         assert seen["below_min_observed"] > 0, seen
 
 
-@pytest.mark.xfail(strict=True, reason="core/projective.py: left of the first beam, occlusion is judged by beam 1")
 def test_occlusion_left_of_the_first_beam_is_judged_by_the_nearest_beam():
     """A point a third of a beam left of a companion's first beam, on the wall that beam 0
     sees; beam 1 sees something much nearer. The nearest beam in angle (0) shows nothing in

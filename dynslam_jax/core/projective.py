@@ -128,8 +128,9 @@ def local_match(
     foot = jnp.stack([fx, fy], axis=-1)
     normal = jnp.stack([nx, ny], axis=-1)
     # occlusion: the beam nearest in angle (b or b+1) returned clearly in front of the point
-    frac = pos - jnp.floor(pos)
-    r_near = jnp.where(frac < 0.5, r_cols[0], r_cols[1])
+    # (b is floor(pos) clipped into the scan; the nearest beam is round(pos), clipped too, i.e. b or b + 1)
+    nearest = jnp.clip(jnp.floor(pos + 0.5).astype(jnp.int32), 0, m - 1)
+    r_near = jnp.where(nearest == b, r_cols[0], r_cols[1])
     occluded = r_near < rho - occlusion_margin_m
     dist = jnp.where(q_valid, jnp.sqrt(best), jnp.inf)
     return ProjectiveMatch(dist, normal, foot, is_line, q_valid & in_fov & ~occluded)
