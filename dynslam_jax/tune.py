@@ -377,7 +377,9 @@ def tune(
     ``train`` must come from :func:`prepare_windows` with the same association options as
     ``params`` (default: the defaults); a list holds groups of windows of different shapes
     (sensors with other beam counts, other window lengths): each step draws its batch from one
-    group, in turn, with probability proportional to the group's size. ``names`` default to
+    group, at random with probability proportional to the group's size. ``batch`` counts
+    windows of 180 beams; a group of B beams takes batch * (180 / B)^2 (at least 2), the same
+    (n x n) work per step. ``names`` default to
     :func:`tuned_names`. ``callback(step, loss, values)`` is called after each step (for
     progress). Returns the parameters of the last step.
     """
@@ -408,7 +410,8 @@ def tune(
     history = {k: [float(v)] for k, v in from_theta(theta).items()}
     for k in range(steps):
         g = groups[int(rng.choice(len(groups), p=sizes / sizes.sum()))]
-        idx = rng.choice(len(g.dist), size=min(batch, len(g.dist)), replace=False)
+        per = max(2, int(round(batch * (180.0 / g.dist.shape[2]) ** 2))) if g.dist.shape[2] > 180 else batch
+        idx = rng.choice(len(g.dist), size=min(per, len(g.dist)), replace=False)
         b = tuple(jnp.asarray(a[idx]) for a in g)
         theta, state, loss = step(theta, state, b)
         losses.append(float(loss))
