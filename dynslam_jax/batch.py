@@ -84,40 +84,65 @@ def expand_logs(args: Sequence[str | Path]) -> tuple[list[Path], bool]:
     return unique, many
 
 
-def classify_file(path: Path, target: Path, params: Params, progress: Callable[[int, int], None]):
-    """Read one log (text, MCAP scans or MCAP clouds), classify it, write ``target``.
+def read_cloud_log(path: Path, params: Params):
+    """The point clouds of a ROS recording (``.mcap``, ``.bag``, ``.db3``) as a
+    :class:`~dynslam_jax.io.ros_read.CloudRead`: read by ``io``, downsampled and given poses
+    (the recording's odometry, else KISS-ICP) by :func:`dynslam_jax.clouds.cloud_log`."""
+    from .clouds import cloud_log
+    from .io import open_recording
+    from .io.ros_read import CloudRead, read_clouds
+
+    with open_recording(path) as src:
+        msgs = read_clouds(src, cloud_topic=params.cloud_topic, odom_topic=params.odom_topic,
+                           odom_frame=params.odom_frame, max_range_m=params.max_range_m, min_range_m=params.min_range_m)
+    log = cloud_log(msgs, n_players=params.cloud_players, match_factor=params.cloud_match_factor,
+                    max_range_m=params.max_range_m, min_range_m=params.min_range_m, icp_voxel_m=params.icp_voxel_m)
+    return CloudRead(log=log, topic=msgs.topic, ordinals=msgs.ordinals, frame_id=msgs.frame_id)
+
+
+def classify_file(path: Path, target: Path, params: Params, progress: Callable[[int, int], None],
+                  phase: Callable[[str], None] | None = None):
+    """Read one log (text, or a ROS recording's scans or clouds), classify it, write ``target``.
 
     ``target`` ending in .mcap gets a labelled MCAP (a copy of an MCAP input with the labels
-    as new topics; a text input converted with them); anything else the labels .npz.
-    Returns the log and its :class:`~dynslam_jax.pipeline.Classification`.
+    as new topics; any other input converted with them); anything else the labels .npz.
+    ``progress(done, total)`` counts scans; ``phase(name)`` is told 'reading', 'classifying'
+    and 'writing' as they start. Returns the log and its
+    :class:`~dynslam_jax.pipeline.Classification`.
     """
-    from .io import read_log, write_labels
-    from .io.mcap import mcap_kind, read_mcap_clouds, read_mcap_scans, write_labelled_copy, write_mcap_log
+    from .io import RECORDINGS, open_recording, read_log, write_labels
+    from .io.mcap import write_labelled_copy, write_mcap_log
+    from .io.ros_read import read_scans, recording_kind
     from .pipeline import classify_cloud_log, classify_log
 
-    is_mcap = path.suffix.lower() == ".mcap"
-    kind = mcap_kind(path, scan_topic=params.scan_topic, cloud_topic=params.cloud_topic) if is_mcap else "scan"
+    phase = phase or (lambda name: None)
+    phase("reading")
+    suffix, to_mcap = path.suffix.lower(), target.suffix.lower() == ".mcap"
     ranges = dict(max_range_m=params.max_range_m, min_range_m=params.min_range_m)
     topics = dict(odom_topic=params.odom_topic, odom_frame=params.odom_frame)
-    read = None
-    if kind == "cloud":
-        read = read_mcap_clouds(
-            path, n_players=params.cloud_players, match_factor=params.cloud_match_factor,
-            cloud_topic=params.cloud_topic, icp_voxel_m=params.icp_voxel_m, **ranges, **topics,
-        )
+    read, kind = None, "scan"
+    if suffix in RECORDINGS:
+        with open_recording(path) as src:
+            kind = recording_kind(src, scan_topic=params.scan_topic, cloud_topic=params.cloud_topic)
+            if kind == "scan":
+                read = read_scans(src, scan_topic=params.scan_topic, **ranges, **topics)
+        if kind == "cloud":
+            if to_mcap and suffix != ".mcap":
+                raise InputError(f"{target}: labelled point clouds are written as a copy of an .mcap input only; "
+                                 f"write the labels of {path.name} to an .npz")
+            read = read_cloud_log(path, params)
         log = read.log
-        progress(0, log.n_scans)
+    else:
+        log = read_log(path, scan_topic=params.scan_topic, **ranges, **topics)
+    phase("classifying")
+    progress(0, log.n_scans)
+    if kind == "cloud":
         result = classify_cloud_log(log, params, progress=progress)
     else:
-        if is_mcap:
-            read = read_mcap_scans(path, scan_topic=params.scan_topic, **ranges, **topics)
-            log = read.log
-        else:
-            log = read_log(path, scan_topic=params.scan_topic, **ranges, **topics)
-        progress(0, log.n_scans)
         result = classify_log(log, params, progress=progress)
-    if target.suffix.lower() == ".mcap":
-        if read is not None:
+    phase("writing")
+    if to_mcap:
+        if read is not None and suffix == ".mcap":
             write_labelled_copy(path, target, read, result.labels, params_json=params.to_json())
         else:
             write_mcap_log(log, target, labels=result.labels, range_min_m=params.min_range_m,

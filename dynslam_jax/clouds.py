@@ -1,13 +1,23 @@
 """Point clouds before classification: voxel downsampling to a fixed size, and KISS-ICP odometry.
 
-numpy only (KISS-ICP is C++ behind its Python bindings); no files, no printing.
+numpy only (KISS-ICP is C++ behind its Python bindings); no files, no printing. The readers in
+``io`` return the clouds as read (:class:`~dynslam_jax.io.ros_read.CloudMessages`);
+:func:`cloud_log` turns them into the :class:`~dynslam_jax.CloudLog` the classifier takes,
+estimating the poses here when the recording has no odometry.
 """
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-__all__ = ["voxel_centroids", "downsample_to", "scan_points", "kiss_icp_poses"]
+from .log import CloudLog
+
+if TYPE_CHECKING:
+    from .io.ros_read import CloudMessages
+
+__all__ = ["voxel_centroids", "downsample_to", "scan_points", "kiss_icp_poses", "cloud_log"]
 
 
 def _voxel_keys(points: np.ndarray, voxel_m: float) -> np.ndarray:
@@ -106,3 +116,30 @@ def kiss_icp_poses(
         odometry.register_frame(np.asarray(cloud, np.float64), empty)
         poses[k] = odometry.last_pose
     return poses
+
+
+def cloud_log(
+    messages: "CloudMessages",
+    *,
+    n_players: int = 1024,
+    match_factor: int = 4,
+    max_range_m: float = 80.0,
+    min_range_m: float = 0.0,
+    icp_voxel_m: float = 0.0,
+) -> CloudLog:
+    """The :class:`CloudLog` of clouds as read: each cloud voxel-downsampled to ``n_players``
+    players and ``match_factor * n_players`` association candidates (:func:`scan_points`,
+    seeded by the cloud's index among its topic's messages, so reading a file twice gives the
+    same points); the recording's poses, or KISS-ICP poses on the full clouds where it has no
+    odometry (``icp_voxel_m`` its voxel size, 0 for its default)."""
+    if messages.poses is not None:
+        poses, pose_source = messages.poses, messages.pose_source
+    else:
+        poses = kiss_icp_poses(messages.clouds, max_range_m=max_range_m, min_range_m=min_range_m, voxel_m=icp_voxel_m)
+        pose_source = "kiss-icp"
+    pts, valid = zip(*(scan_points(c, n_players, match_factor, seed=int(i))
+                       for c, i in zip(messages.clouds, messages.ordinals)))
+    return CloudLog(
+        points_m=np.stack(pts), valid=np.stack(valid), poses=poses, stamps=messages.stamps,
+        n_players=n_players, pose_source=pose_source, source=messages.source,
+    )

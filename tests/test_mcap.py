@@ -20,7 +20,8 @@ from dynslam_jax.clouds import downsample_to
 from dynslam_jax.core.features import point_features, window_features
 from dynslam_jax.core.windows import gather_point_windows, gather_windows, window_indices
 from dynslam_jax.io import write_text_log
-from dynslam_jax.io.mcap import cloud_xyz, read_mcap_clouds, read_mcap_log, write_mcap_clouds
+from dynslam_jax.batch import read_cloud_log
+from dynslam_jax.io.mcap import cloud_xyz, read_mcap_log, write_mcap_clouds
 from dynslam_jax.io.ros2_msgs import MSGDEFS
 from dynslam_jax.pipeline import chunk_for, classify_point_windows, label_window, static_options
 from dynslam_jax.sim import box_scene_3d, demo_scene
@@ -285,7 +286,7 @@ def _truth_of_players(scene, log):
 def test_3d_box_is_dynamic_with_kiss_icp_poses(scene3d, tmp_path):
     path = tmp_path / "lidar.mcap"
     write_mcap_clouds(scene3d.clouds, scene3d.stamps, path)  # no odometry in the file
-    read = read_mcap_clouds(path, n_players=512, icp_voxel_m=0.3)
+    read = read_cloud_log(path, Params(cloud_players=512, icp_voxel_m=0.3))
     log = read.log
     assert isinstance(log, CloudLog) and log.pose_source == "kiss-icp"
     truth_rel = np.linalg.inv(scene3d.poses[0]) @ scene3d.poses
@@ -302,7 +303,7 @@ def test_3d_box_is_dynamic_with_kiss_icp_poses(scene3d, tmp_path):
     # classify writes a PointCloud2 with a label field; with odometry in the file it is used.
     odom = tmp_path / "lidar_odom.mcap"
     write_mcap_clouds(scene3d.clouds, scene3d.stamps, odom, poses=scene3d.poses)
-    with_odom = read_mcap_clouds(odom, n_players=512)
+    with_odom = read_cloud_log(odom, Params(cloud_players=512))
     assert with_odom.log.pose_source == "odometry"
     np.testing.assert_allclose(with_odom.log.poses, scene3d.poses, atol=1e-9)
     out, npz = tmp_path / "lidar.out.mcap", tmp_path / "lidar.npz"

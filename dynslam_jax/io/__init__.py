@@ -9,7 +9,9 @@ from typing import Any, Callable
 from ..errors import ConfigError, LogFormatError
 from ..log import LaserLog
 from .labels import LabelsFile, read_labels, write_labels
-from .mcap import read_mcap_log, write_mcap_log
+from .mcap_read import open_mcap, read_mcap_log
+from .mcap_write import write_mcap_log
+from .rosbag import open_bag, read_bag_log
 from .text import read_text_log, write_text_log
 
 __all__ = [
@@ -21,6 +23,9 @@ __all__ = [
     "write_text_log",
     "read_mcap_log",
     "write_mcap_log",
+    "read_bag_log",
+    "RECORDINGS",
+    "open_recording",
     "read_labels",
     "write_labels",
     "LabelsFile",
@@ -34,7 +39,12 @@ READERS: dict[str, Callable[..., LaserLog]] = {
     ".txt": read_text_log,
     ".clf": read_text_log,
     ".mcap": read_mcap_log,
+    ".bag": read_bag_log,
+    ".db3": read_bag_log,
 }
+
+#: Extension -> opener of a ROS recording as a :class:`~.ros_read.Source` (a context manager).
+RECORDINGS: dict[str, Callable[..., Any]] = {".mcap": open_mcap, ".bag": open_bag, ".db3": open_bag}
 
 #: File extension -> writer ``fn(log, path)`` of a :class:`LaserLog`.
 WRITERS: dict[str, Callable[..., None]] = {
@@ -71,6 +81,16 @@ def read_log(path: str | Path, *, max_range_m: float = 80.0, min_range_m: float 
     if unknown:
         raise ConfigError(f"{path}: option {unknown[0]} does not apply to {path.suffix} logs")
     return reader(path, max_range_m=max_range_m, min_range_m=min_range_m, **given)
+
+
+def open_recording(path: str | Path):
+    """A ROS recording (``.mcap``, ``.bag``, ``.db3``) open as a :class:`~.ros_read.Source`,
+    for :func:`~.ros_read.read_scans` and :func:`~.ros_read.read_clouds` (a context manager)."""
+    path = Path(path)
+    opener = _format(path, RECORDINGS)
+    if not path.exists():
+        raise LogFormatError(path, "no such file")
+    return opener(path)
 
 
 def write_log(log: LaserLog, path: str | Path, **options: Any) -> None:
