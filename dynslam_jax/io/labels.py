@@ -66,7 +66,8 @@ def read_labels(path: str | Path) -> LabelsFile:
             labels, stamps, params = data["labels"], data["stamps"], data["params"]
     except InputError:
         raise
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error, KeyError) as err:
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error, KeyError,
+            NotImplementedError) as err:  # NotImplementedError: zipfile on a damaged version field
         # np.load takes anything that is not a zip or .npy for a pickle and refuses it
         if path.is_dir():
             brief = "a directory"
