@@ -14,7 +14,7 @@ Public API (stable):
 """
 
 from .config import DEFAULT_PARAMS, NumericParams, Params
-from .errors import ConfigError, DynslamError, InputError, LogFormatError
+from .errors import ConfigError, DynslamError, DynslamWarning, InputError, LogFormatError
 from .io import read_labels, read_log, write_labels, write_log, write_text_log
 from .log import CloudLog, LaserLog
 from .pipeline import Classification, classify, classify_cloud_log, classify_log
@@ -27,6 +27,7 @@ __all__ = [
     "ConfigError",
     "DEFAULT_PARAMS",
     "DynslamError",
+    "DynslamWarning",
     "InputError",
     "LaserLog",
     "LogFormatError",

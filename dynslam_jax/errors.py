@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-__all__ = ["DynslamError", "LogFormatError", "ConfigError", "InputError", "OutputError"]
+__all__ = ["DynslamError", "LogFormatError", "ConfigError", "InputError", "OutputError", "DynslamWarning"]
 
 
 class DynslamError(Exception):
@@ -48,3 +48,8 @@ class InputError(DynslamError):
 class OutputError(InputError):
     """An output cannot be written where it was asked for (the directory is missing, is a file,
     or is not writable). Raised before any work is done where the caller checks first."""
+
+
+class DynslamWarning(UserWarning):
+    """Something a user should know that does not stop the work (e.g. records of a log that
+    were skipped). One line naming the file; the CLI prints it as ``warning: ...``."""

@@ -1,4 +1,9 @@
-"""Readers (one per format, chosen by file extension) and writers."""
+"""Readers (one per format, chosen by file extension) and writers.
+
+Text logs (``.log``, ``.txt``, ``.clf``) are the CMU robotdata dialect (:mod:`.text`) or CARMEN
+(:mod:`.carmen`), told apart by their records; ROS recordings are MCAP (:mod:`.mcap_read`) and
+ROS 1/2 bags (:mod:`.rosbag`), read alike by :mod:`.ros_read`.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +13,7 @@ from typing import Any, Callable
 
 from ..errors import ConfigError, LogFormatError
 from ..log import LaserLog
+from .carmen import read_carmen_log, write_carmen_log
 from .labels import LabelsFile, read_labels, write_labels
 from .mcap_read import open_mcap, read_mcap_log
 from .mcap_write import write_mcap_log
@@ -21,6 +27,8 @@ __all__ = [
     "write_log",
     "read_text_log",
     "write_text_log",
+    "read_carmen_log",
+    "write_carmen_log",
     "read_mcap_log",
     "write_mcap_log",
     "read_bag_log",
@@ -46,11 +54,12 @@ READERS: dict[str, Callable[..., LaserLog]] = {
 #: Extension -> opener of a ROS recording as a :class:`~.ros_read.Source` (a context manager).
 RECORDINGS: dict[str, Callable[..., Any]] = {".mcap": open_mcap, ".bag": open_bag, ".db3": open_bag}
 
-#: File extension -> writer ``fn(log, path)`` of a :class:`LaserLog`.
+#: File extension -> writer ``fn(log, path)`` of a :class:`LaserLog` (``.log``, ``.txt``: the CMU
+#: dialect, centimetres; ``.clf``: CARMEN, metres; ``.mcap``: ROS 2).
 WRITERS: dict[str, Callable[..., None]] = {
     ".log": write_text_log,
     ".txt": write_text_log,
-    ".clf": write_text_log,
+    ".clf": write_carmen_log,
     ".mcap": write_mcap_log,
 }
 
@@ -67,7 +76,8 @@ def _format(path: Path, table: dict) -> Callable:
 def read_log(path: str | Path, *, max_range_m: float = 80.0, min_range_m: float = 0.0, **options: Any) -> LaserLog:
     """Read a log of any supported format, picked by its extension.
 
-    ``options`` are format-specific (MCAP: ``scan_topic``, ``odom_topic``, ``odom_frame``);
+    ``options`` are format-specific (ROS recordings -- MCAP, bags: ``scan_topic``,
+    ``odom_topic``, ``odom_frame``; text logs: ``scan_topic``, a CARMEN laser record type);
     ones that are None or '' mean "not given" and are dropped, so callers may pass every
     option whatever the format. A given option the format does not take is a ConfigError.
     """
@@ -94,6 +104,6 @@ def open_recording(path: str | Path):
 
 
 def write_log(log: LaserLog, path: str | Path, **options: Any) -> None:
-    """Write ``log`` in the format its extension names (``.log`` text, ``.mcap`` ROS 2)."""
+    """Write ``log`` in the format its extension names (see :data:`WRITERS`)."""
     path = Path(path)
     _format(path, WRITERS)(log, path, **options)

@@ -1,6 +1,10 @@
-"""CMU/CARMEN "robotdata" text logs (the format of ``../shared/data/``).
+"""Text laser logs: the CMU "robotdata" dialect here, CARMEN logs in :mod:`.carmen`.
 
-One record per line, whitespace separated, centimetres and radians:
+:func:`read_text_log` reads either, told apart by the first record: ``L`` or ``O`` is the CMU
+dialect (the format of the real logs in the data directory), anything else a CARMEN log
+(``PARAM``, ``ODOM``, ``FLASER``, ``ROBOTLASER1``, ...; metres).
+
+The CMU dialect: one record per line, whitespace separated, centimetres and radians:
 
 * ``O x y theta ts`` -- robot odometry pose (validated, not otherwise used: every ``L`` line
   carries the poses it needs).
@@ -21,7 +25,10 @@ import numpy as np
 from ..errors import LogFormatError
 from ..log import LaserLog
 
-__all__ = ["read_text_log", "write_text_log", "beam_angles"]
+__all__ = ["read_text_log", "read_cmu_log", "write_text_log", "beam_angles", "CMU_RECORDS"]
+
+#: The record types of the CMU dialect.
+CMU_RECORDS = ("L", "O")
 
 CM = 0.01  # metres per centimetre
 #: Largest accepted magnitude of a range or a pose coordinate (centimetres: 10,000 km) or angle
@@ -49,15 +56,64 @@ def _floats(path: Path, lineno: int, tokens: list[str], what: str) -> np.ndarray
         raise  # pragma: no cover - np.array failed for a reason float() accepts
 
 
+def read_text(path: Path) -> str:
+    """The text of a log file; unreadable, non-ASCII or NUL bytes are a LogFormatError."""
+    try:
+        raw = path.read_bytes()
+    except OSError as err:
+        raise LogFormatError(path, f"cannot read ({err.strerror or err})") from None
+    try:
+        text = raw.decode("ascii")
+    except UnicodeDecodeError as err:
+        line = raw.count(b"\n", 0, err.start) + 1
+        raise LogFormatError(path, "not a text log (non-ASCII bytes)", line) from None
+    if "\x00" in text:
+        raise LogFormatError(path, "not a text log (NUL bytes)", text[: text.index("\x00")].count("\n") + 1)
+    return text
+
+
+def _first_record(text: str) -> str:
+    for line in text.splitlines():
+        tokens = line.split(None, 1)
+        if tokens and not tokens[0].startswith("#"):
+            return tokens[0]
+    return ""
+
+
 def read_text_log(
-    path: str | Path, *, max_range_m: float = 80.0, min_range_m: float = 0.0
+    path: str | Path, *, max_range_m: float = 80.0, min_range_m: float = 0.0, scan_topic: str = ""
 ) -> LaserLog:
-    """Read a CARMEN text log.
+    """Read a text laser log: the CMU dialect (:func:`read_cmu_log`) if its first record is
+    ``L`` or ``O``, else a CARMEN log (:func:`~.carmen.read_carmen_log`).
 
     Args:
       path: the file.
       max_range_m: ranges at or above this are no return (the sensors report 80.00-81.91 m).
       min_range_m: ranges at or below this are no return.
+      scan_topic: the laser's record type ('' : the only one; CARMEN logs may hold several:
+        FLASER, RLASER, RAWLASER1..4, ROBOTLASER1..2; a CMU log has only L).
+    """
+    path = Path(path)
+    text = read_text(path)
+    if _first_record(text) in ("",) + CMU_RECORDS:
+        if scan_topic not in ("", "L"):
+            raise LogFormatError(path, f"no laser record type {scan_topic!r}; this CMU robotdata log has L records")
+        return read_cmu_log(path, max_range_m=max_range_m, min_range_m=min_range_m, text=text)
+    from .carmen import read_carmen_log
+
+    return read_carmen_log(path, max_range_m=max_range_m, min_range_m=min_range_m, scan_topic=scan_topic, text=text)
+
+
+def read_cmu_log(
+    path: str | Path, *, max_range_m: float = 80.0, min_range_m: float = 0.0, text: str | None = None
+) -> LaserLog:
+    """Read a CMU robotdata text log (``L`` and ``O`` records, centimetres).
+
+    Args:
+      path: the file.
+      max_range_m: ranges at or above this are no return (the sensors report 80.00-81.91 m).
+      min_range_m: ranges at or below this are no return.
+      text: the file's text, if already read.
 
     Returns:
       The :class:`~dynslam_jax.LaserLog` of its ``L`` records.
@@ -72,17 +128,7 @@ def read_text_log(
         is reported.
     """
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as err:
-        raise LogFormatError(path, f"cannot read ({err.strerror or err})") from None
-    try:
-        text = raw.decode("ascii")
-    except UnicodeDecodeError as err:
-        line = raw.count(b"\n", 0, err.start) + 1
-        raise LogFormatError(path, "not a text log (non-ASCII bytes)", line) from None
-    if "\x00" in text:
-        raise LogFormatError(path, "not a text log (NUL bytes)", text[: text.index("\x00")].count("\n") + 1)
+    text = read_text(path) if text is None else text
 
     n_beams: int | None = None
     scans: list[np.ndarray] = []
@@ -104,7 +150,7 @@ def read_text_log(
             continue
         if kind != "L":
             raise LogFormatError(
-                path, f"expected a record starting with L or O, found {kind[:20]!r}", lineno
+                path, f"expected a record starting with L or O (a CMU robotdata log), found {kind[:20]!r}", lineno
             )
         if n_beams is None:
             n_beams = len(tokens) - 8
@@ -170,13 +216,32 @@ def read_text_log(
     )
 
 
+#: Beam angles may differ from the CMU geometry by this much (rad) and still be written as it
+#: (a LaserScan holds its angles as float32).
+GEOMETRY_TOL = 1e-6
+
+
 def write_text_log(log: LaserLog, path: str | Path, *, no_return_cm: float = 8183.0) -> None:
-    """Write ``log`` as a CARMEN text log (centimetres); the robot pose is the laser pose.
+    """Write ``log`` as a CMU robotdata text log (centimetres); the robot pose is the laser pose.
 
     Beams that are not valid are written as ``no_return_cm``. The file is written whole or not
     at all.
+
+    Raises:
+      InputError: the log's beams are not the dialect's half circle (N beams from -pi/2 by
+        pi/N), which its records cannot describe; a ``.clf`` (CARMEN) keeps any geometry.
     """
+    from ..errors import InputError
     from .atomic import atomic_path
+
+    expected = beam_angles(log.n_beams)
+    if np.max(np.abs(log.beam_angles_rad - expected)) > GEOMETRY_TOL:
+        a = log.beam_angles_rad
+        raise InputError(
+            f"{path}: the CMU robotdata format holds {log.n_beams} beams from -90 deg by {180 / log.n_beams:.4g} deg only; "
+            f"{log.source} has {log.n_beams} from {math.degrees(a[0]):.4g} deg by "
+            f"{math.degrees(a[1] - a[0]) if log.n_beams > 1 else 0:.4g} deg; write a .clf (CARMEN) log instead"
+        )
 
     poses = log.laser_poses.copy()
     poses[:, :2] /= CM
