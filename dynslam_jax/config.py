@@ -336,7 +336,7 @@ class Params:
     def replace(self, **changes: Any) -> "Params":
         unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
         if unknown:
-            raise ConfigError(f"unknown parameter(s): {', '.join(sorted(unknown))}")
+            raise ConfigError(unknown_parameters(unknown))
         return dataclasses.replace(self, **changes)
 
     # -- files --------------------------------------------------------------------------------
@@ -351,7 +351,7 @@ class Params:
         names = {f.name: f for f in dataclasses.fields(cls)}
         unknown = set(data) - set(names)
         if unknown:
-            raise ConfigError(f"{source}: unknown parameter(s): {', '.join(sorted(unknown))}")
+            raise ConfigError(f"{source}: {unknown_parameters(unknown)}")
         typed = {}
         for key, value in data.items():
             kind = type(names[key].default)
@@ -389,6 +389,23 @@ class Params:
         if not isinstance(data, dict):
             raise ConfigError(f"{path}: expected a mapping of parameter names to values")
         return cls.from_dict(data, source=str(path))
+
+
+def unknown_parameters(names) -> str:
+    """'unknown parameter delta0; did you mean delta0_m?' for names that are not parameters,
+    each with the closest parameter name where one is close."""
+    import difflib
+
+    known = [f.name for f in dataclasses.fields(Params)]
+    parts = []
+    for name in sorted(names):
+        close = difflib.get_close_matches(str(name), known, n=1, cutoff=0.6)
+        parts.append((name, close[0] if close else None))
+    if len(parts) == 1:
+        name, close = parts[0]
+        return f"unknown parameter {name}" + (f"; did you mean {close}?" if close else "; see dynslam params")
+    listed = ", ".join(f"{n} (did you mean {c}?)" if c else n for n, c in parts)
+    return f"unknown parameters {listed}; see dynslam params"
 
 
 class NumericParams(NamedTuple):

@@ -187,7 +187,7 @@ def write_sweep(result: SweepResult, path: str | Path, params: Params) -> list[P
     fields = list(result.rows[0])
     with atomic_path(path, suffix=".csv") as tmp:
         with open(tmp, "w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=fields)
+            w = csv.DictWriter(fh, fieldnames=fields, lineterminator="\n")  # not the csv module's CRLF
             w.writeheader()
             for row in result.rows:
                 w.writerow({k: ("" if isinstance(v, float) and math.isnan(v) else f"{v:.6g}") for k, v in row.items()})
@@ -201,11 +201,22 @@ def write_sweep(result: SweepResult, path: str | Path, params: Params) -> list[P
         "rows": [{k: _none_for_nan(v) for k, v in row.items()} for row in result.rows],
     }
     with atomic_path(js, suffix=".json") as tmp:
-        tmp.write_text(json.dumps(doc, indent=1, sort_keys=True))
+        tmp.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
     written.append(js)
     if len(result.grid.names) == 2:
         written.append(_heatmap(result, path.with_suffix(".png")))
     return written
+
+
+def cell_decimals(z: np.ndarray, *, most: int = 6) -> int:
+    """Decimals that tell the cells of a heatmap apart: one more than the decimal place of the
+    first significant digit of the finite values' span (0.9903 .. 0.9931, span 0.0028 -> 4),
+    at least 2, at most ``most``."""
+    finite = z[np.isfinite(z)]
+    span = float(finite.max() - finite.min()) if finite.size else 0.0
+    if span <= 0:
+        return 2
+    return int(min(most, max(2, math.ceil(-math.log10(span)) + 1)))
 
 
 def _heatmap(result: SweepResult, path: Path) -> Path:
@@ -225,10 +236,11 @@ def _heatmap(result: SweepResult, path: Path) -> Path:
     ax.set_xlabel(f"{xname} ({NUMERIC_UNITS[xname]})")
     ax.set_ylabel(f"{yname} ({NUMERIC_UNITS[yname]})")
     if nx * ny <= 100:
+        decimals = cell_decimals(z)
         for i in range(ny):
             for j in range(nx):
                 if np.isfinite(z[i, j]):
-                    ax.text(j, i, f"{z[i, j]:.2f}", ha="center", va="center", color="w", fontsize=7)
+                    ax.text(j, i, f"{z[i, j]:.{decimals}f}", ha="center", va="center", color="w", fontsize=7)
     fig.colorbar(im, ax=ax, label="AA" if key == "aa" else "share of returns dynamic")
     ax.set_title(f"{'AA = sqrt(SA * DA)' if key == 'aa' else 'dynamic share'} per grid point")
     fig.tight_layout()
