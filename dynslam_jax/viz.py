@@ -1,40 +1,132 @@
-"""Pictures of labelled scans (matplotlib, headless)."""
+"""Pictures of labelled scans (matplotlib, headless).
+
+:func:`plot_labels` sizes the picture by the ground it shows: at least :data:`PX_PER_M` pixels
+per metre (a 0.5 m person spans 20 px on a 40 m map), more for a small zoomed stretch (``scans``),
+at most :data:`MAX_PX` pixels a side; the legend sits above the axes, never over the data.
+"""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
 
+from .errors import InputError
 from .io.atomic import atomic_path
 from .log import LaserLog
 
-__all__ = ["plot_labels", "draw_labels"]
+__all__ = ["plot_labels", "draw_labels", "label_figure", "parse_scans", "PX_PER_M", "MAX_PX"]
 
 STATIC_COLOUR, DYNAMIC_COLOUR = "0.55", "#d62728"
+PX_PER_M = 40.0  # pixels per metre at least (unless MAX_PX caps it)
+MIN_PX = 1200  # a zoomed picture is scaled up to this many pixels on its longer side
+MAX_PX = 6000  # longest side of one panel, pixels
+DPI = 100
+_MARGIN_PX = dict(left=70, right=20, bottom=55, top=100)  # ticks and labels; the title and legend
+
+
+def parse_scans(text: str, n_scans: int) -> slice:
+    """``'A:B'`` (Python slice bounds; either may be empty, negatives count from the end) as a
+    slice of a log of ``n_scans``; an InputError unless it selects at least one scan."""
+    a, sep, b = text.partition(":")
+    try:
+        start = int(a) if a.strip() else None
+        stop = int(b) if b.strip() else None
+    except ValueError:
+        start = stop = None
+        sep = ""
+    sel = slice(start, stop)
+    if not sep or len(range(n_scans)[sel]) == 0:
+        raise InputError(f"--scans {text!r}: expected A:B selecting at least one of the log's {n_scans} scans "
+                         f"(0 <= A < B <= {n_scans}, e.g. 100:160)")
+    lo, hi, _ = sel.indices(n_scans)
+    return slice(lo, hi)
+
+
+def _points_px(diameter_px: float) -> float:
+    """matplotlib scatter size (points squared) of a dot ``diameter_px`` pixels wide."""
+    return (diameter_px * 72.0 / DPI) ** 2
 
 
 def draw_labels(ax, log: LaserLog, labels: np.ndarray, *, scans: slice | None = None, title: str = "",
-                legend: bool = True) -> dict[int, int]:
+                legend: bool = True, px_per_m: float | None = None) -> dict[int, int]:
     """Draw the beam endpoints of ``scans`` on matplotlib axes ``ax`` in the odometry frame:
-    static grey, dynamic red, and the laser path. Returns {label: points drawn} for 0 and 1."""
+    static grey, dynamic red (drawn last, larger), and the laser path. ``px_per_m``: the scale
+    the axes will have, to size the dots (None: small fixed dots). With ``legend``, the legend
+    goes above the axes, outside the data. Returns {label: points drawn} for 0 and 1."""
     scans = scans or slice(None)
     pts = log.endpoints_world()[scans]
     lab = np.asarray(labels)[scans]
+    static_px = 1.6 if px_per_m is None else float(np.clip(0.03 * px_per_m, 1.6, 6.0))
     drawn = {}
-    for value, colour, size in ((0, STATIC_COLOUR, 0.6), (1, DYNAMIC_COLOUR, 2.5)):
+    for value, colour, diameter in ((0, STATIC_COLOUR, static_px), (1, DYNAMIC_COLOUR, 2.2 * static_px)):
         sel = lab == value
         drawn[value] = int(sel.sum())
-        ax.scatter(pts[sel][:, 0], pts[sel][:, 1], s=size, c=colour, linewidths=0,
-                   label=f"{'static' if value == 0 else 'dynamic'} ({sel.sum()})")
-    ax.plot(log.laser_poses[scans, 0], log.laser_poses[scans, 1], "b-", lw=1, label="laser path")
+        ax.scatter(pts[sel][:, 0], pts[sel][:, 1], s=_points_px(diameter), c=colour, linewidths=0,
+                   label=f"{'static' if value == 0 else 'dynamic'} ({sel.sum()})", zorder=2 + value)
+    ax.plot(log.laser_poses[scans, 0], log.laser_poses[scans, 1], "b-", lw=1, label="laser path", zorder=4)
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title(title)
     if legend:
-        ax.legend(loc="upper right", fontsize=8, markerscale=4)
+        ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.01), ncol=3, fontsize=8, markerscale=2,
+                  frameon=False, borderaxespad=0.0)
     return drawn
+
+
+def _extent(log: LaserLog, scans: slice) -> tuple[float, float, float, float]:
+    """(x0, x1, y0, y1) metres around the valid endpoints and the path of ``scans``, 0.5 m margin."""
+    pts = log.endpoints_world()[scans].reshape(-1, 2)
+    pts = np.concatenate([pts[np.isfinite(pts[:, 0])], log.laser_poses[scans, :2]])
+    lo, hi = pts.min(axis=0) - 0.5, pts.max(axis=0) + 0.5
+    return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
+
+
+def label_figure(
+    log: LaserLog,
+    labels: np.ndarray,
+    *,
+    truth: np.ndarray | None = None,
+    title: str = "",
+    scans: slice | None = None,
+    px_per_m: float = PX_PER_M,
+    max_px: int = MAX_PX,
+):
+    """The figure :func:`plot_labels` saves: returns (fig, axes, scale in pixels per metre)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scans = scans or slice(None)
+    x0, x1, y0, y1 = _extent(log, scans)
+    w_m, h_m = x1 - x0, y1 - y0
+    longest = max(w_m, h_m)
+    scale = max(px_per_m, MIN_PX / longest)
+    scale = min(scale, max_px / longest)
+    panel_w, panel_h = math.ceil(w_m * scale), math.ceil(h_m * scale)
+    panels = [("classified", labels)] + ([("truth", truth)] if truth is not None else [])
+    ncol = 3 if panel_w >= 420 else 1  # a narrow panel stacks its legend's entries
+    m = dict(_MARGIN_PX, top=_MARGIN_PX["top"] + (0 if ncol == 3 else 40))
+    width = len(panels) * (m["left"] + panel_w + m["right"])
+    height = m["bottom"] + panel_h + m["top"]
+    fig = plt.figure(figsize=(width / DPI, height / DPI), dpi=DPI)
+    axes = []
+    for k, (name, lab) in enumerate(panels):
+        left = k * (m["left"] + panel_w + m["right"]) + m["left"]
+        ax = fig.add_axes((left / width, m["bottom"] / height, panel_w / width, panel_h / height))
+        draw_labels(ax, log, lab, scans=scans, legend=False, px_per_m=scale)
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
+        ax.legend(title=name, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=ncol, fontsize=8,
+                  title_fontsize=9, markerscale=2, frameon=False, borderaxespad=0.2, alignment="left")
+        axes.append(ax)
+    picked = range(log.n_scans)[scans]
+    what = f"scans {picked.start}-{picked.stop - 1} of {log.n_scans}"
+    fig.suptitle(f"{title + ': ' if title else ''}{what}, {scale:.0f} px/m", y=1 - 8 / height, va="top", fontsize=10)
+    return fig, axes, scale
 
 
 def plot_labels(
@@ -45,23 +137,17 @@ def plot_labels(
     truth: np.ndarray | None = None,
     title: str = "",
     scans: slice | None = None,
+    px_per_m: float = PX_PER_M,
+    max_px: int = MAX_PX,
 ) -> Path:
-    """Draw the beam endpoints of ``scans`` in the odometry frame: static grey, dynamic red.
-
-    With ``truth``, a second panel shows the true labels. Written atomically as PNG.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
+    """Draw the beam endpoints of ``scans`` in the odometry frame: static grey, dynamic red, the
+    laser path blue; with ``truth``, a second panel shows the true labels. The picture is
+    sized by the ground it shows (see the module doc). Written atomically as PNG."""
     import matplotlib.pyplot as plt
 
-    panels = [("classified", labels)] + ([("truth", truth)] if truth is not None else [])
-    fig, axes = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 5.5), squeeze=False)
-    for ax, (name, lab) in zip(axes[0], panels):
-        draw_labels(ax, log, lab, scans=scans, title=f"{title} {name}".strip())
-    fig.tight_layout()
+    fig, _, _ = label_figure(log, labels, truth=truth, title=title, scans=scans, px_per_m=px_per_m, max_px=max_px)
     path = Path(path)
     with atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
+        fig.savefig(tmp, dpi=DPI, format="png")
     plt.close(fig)
     return path

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -45,6 +45,8 @@ def build_map(
     filtered: bool = True,
     backend: str = "numpy-icp",
     params: Params | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    phase: Callable[[str], None] | None = None,
 ) -> MapResult:
     """Register the scans with ``backend`` and cast them into an occupancy grid.
 
@@ -56,11 +58,16 @@ def build_map(
       log: the scans and their odometry.
       labels: (n_scans, n_beams) int8, 0 static, 1 dynamic, -1 no return; needed when filtered.
       backend: a key of :data:`.odometry.BACKENDS`.
+      progress: called with (scans registered, n_scans) every few scans.
+      phase: told 'registering', then 'building the grid', as they start.
     """
     p = params or Params()
     if backend not in BACKENDS:
         raise InputError(f"unknown odometry backend {backend!r}; expected one of {', '.join(BACKENDS)}")
     use = registration_mask(log, labels, filtered)
-    odo = BACKENDS[backend](log, use, p)
+    phase = phase or (lambda name: None)
+    phase("registering")
+    odo = BACKENDS[backend](log, use, p, progress=progress)
+    phase("building the grid")
     grid = occupancy_grid(odo.poses, log.ranges_m, log.beam_angles_rad, beam_use(log.ranges_m, log.valid, use, p), p)
     return MapResult(odo, grid, use, None if labels is None else np.asarray(labels), backend, filtered)

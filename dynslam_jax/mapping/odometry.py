@@ -50,7 +50,17 @@ def _check_use(log: LaserLog, use: np.ndarray) -> np.ndarray:
     return use
 
 
-def numpy_icp_odometry(log: LaserLog, use: np.ndarray, params: Params | None = None) -> OdometryResult:
+#: Scans between two calls of a backend's ``progress(done, total)``.
+PROGRESS_EVERY = 25
+
+
+def _report(progress: Callable[[int, int], None] | None, k: int, n: int) -> None:
+    if progress is not None and ((k + 1) % PROGRESS_EVERY == 0 or k + 1 == n):
+        progress(k + 1, n)
+
+
+def numpy_icp_odometry(log: LaserLog, use: np.ndarray, params: Params | None = None, *,
+                       progress: Callable[[int, int], None] | None = None) -> OdometryResult:
     """Register every scan against a local map of the last keyframes' points (numpy ICP).
 
     Scan k's initial guess is the previous estimate composed with the odometry increment
@@ -63,6 +73,7 @@ def numpy_icp_odometry(log: LaserLog, use: np.ndarray, params: Params | None = N
       log: the scans and their odometry.
       use: (n_scans, n_beams) bool, the beams to register with (e.g. labels == 0).
       params: the ``icp_*`` and ``map_max_range_m`` fields are used.
+      progress: called with (scans registered, n_scans) every few scans.
     """
     p = params or Params()
     use = _check_use(log, use)
@@ -93,6 +104,7 @@ def numpy_icp_odometry(log: LaserLog, use: np.ndarray, params: Params | None = N
         tree = cKDTree(target) if len(target) else None
 
     add_keyframe(0)
+    _report(progress, 0, n)
     for k in range(1, n):
         guess = se2.compose(poses[k - 1], se2.between(odom[k - 1], odom[k]))
         src = pts[k][np.isfinite(pts[k][:, 0])]
@@ -113,6 +125,7 @@ def numpy_icp_odometry(log: LaserLog, use: np.ndarray, params: Params | None = N
         if np.hypot(moved[0], moved[1]) >= p.icp_keyframe_m or abs(moved[2]) >= p.icp_keyframe_rad:
             add_keyframe(k)
             last_key = poses[k]
+        _report(progress, k, n)
     return OdometryResult(poses, residual, n_points, registered)
 
 
@@ -139,7 +152,8 @@ def _se3_to_se2(m: np.ndarray) -> np.ndarray:
     return np.array([m[0, 3], m[1, 3], np.arctan2(m[1, 0], m[0, 0])])
 
 
-def kiss_icp_odometry(log: LaserLog, use: np.ndarray, params: Params | None = None) -> OdometryResult:
+def kiss_icp_odometry(log: LaserLog, use: np.ndarray, params: Params | None = None, *,
+                      progress: Callable[[int, int], None] | None = None) -> OdometryResult:
     """Register every scan with KISS-ICP (the ``kiss_icp`` package) on its endpoints at z = 0.
 
     KISS-ICP predicts each frame with a constant-velocity model (``last_pose @ last_delta``);
@@ -170,11 +184,12 @@ def kiss_icp_odometry(log: LaserLog, use: np.ndarray, params: Params | None = No
         else:  # nothing to register: move by the odometry increment
             odometry.last_pose = odometry.last_pose @ odometry.last_delta
         poses[k] = se2.compose(odom[0], _se3_to_se2(odometry.last_pose))
+        _report(progress, k, n)
     return OdometryResult(poses, np.full(n, np.nan), n_points, registered)
 
 
-#: ``--odometry`` name -> backend fn(log, use, params) -> OdometryResult.
-BACKENDS: dict[str, Callable[[LaserLog, np.ndarray, Params], OdometryResult]] = {
+#: ``--odometry`` name -> backend fn(log, use, params, *, progress=None) -> OdometryResult.
+BACKENDS: dict[str, Callable[..., OdometryResult]] = {
     "numpy-icp": numpy_icp_odometry,
     "kiss-icp": kiss_icp_odometry,
 }
