@@ -10,6 +10,19 @@ from pathlib import Path
 from typing import Any, Optional
 
 import typer
+import typer.core
+
+
+class _Command(typer.core.TyperCommand):
+    """Help without a type column for on/off flags (typer would show '<bool>' for them)."""
+
+    def get_params(self, ctx):
+        params = super().get_params(ctx)
+        for param in params:
+            if getattr(param, "is_flag", False) and param.metavar is None:
+                param.metavar = ""
+        return params
+
 
 app = typer.Typer(
     name="dynslam",
@@ -34,11 +47,81 @@ def _params(config: Optional[Path], flags: dict[str, Any], *, default=None):
     return base.replace(**given) if given else base
 
 
+# ------------------------------------------------------------------------------ progress
+
+
+class _Phases:
+    """Progress lines of long commands: ``NAME  PHASE  ━━━━━━  done/total scans  0:00:05``.
+
+    Each log gets a task; :meth:`phase` names what it is doing (reading, compiling, classifying,
+    registering, writing) and :meth:`scans` counts scans towards a known total; the display is
+    redrawn at every change, so the last state shown is the last one reached.
+    """
+
+    def __init__(self, quiet: bool):
+        from rich.console import Console
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+        self.bar = Progress(
+            TextColumn("{task.fields[name]}"), TextColumn("[bold]{task.fields[phase]:<17}"), BarColumn(),
+            TextColumn("{task.fields[count]}"), TimeElapsedColumn(), disable=quiet, transient=False,
+            console=Console(),  # this command's terminal, not one rich saw earlier in the process
+        )
+
+    def __enter__(self) -> "_Phases":
+        self.bar.__enter__()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.bar.__exit__(*exc)
+
+    @property
+    def console(self):
+        return self.bar.console
+
+    def add(self, name: str) -> int:
+        return self.bar.add_task("", total=None, name=name, phase="starting", count="")
+
+    def phase(self, task: int, name: str, total: int | None = None) -> None:
+        """A new phase: its bar restarts, counting to ``total`` scans (None: no count)."""
+        self.bar.update(task, phase=name, total=total, completed=0, count="" if total is None else f"0/{total} scans")
+        self.bar.refresh()
+
+    def scans(self, task: int, done: int, total: int) -> None:
+        _check_interrupted()
+        self.bar.update(task, total=total, completed=done, count=f"{done}/{total} scans")
+        self.bar.refresh()
+
+    def remove(self, task: int) -> None:
+        self.bar.remove_task(task)
+        self.bar.refresh()
+
+
+def _pipeline_callbacks(bar: _Phases, task: int):
+    """(progress, phase) callbacks for :func:`dynslam_jax.batch.classify_file`: 'compiling'
+    until the first batch of windows is back (it includes the compilation), then
+    'classifying'; the count is scans."""
+    state = {"phase": ""}
+
+    def progress(done: int, total: int) -> None:
+        if done > 0 and state["phase"] == "compiling":
+            state["phase"] = "classifying"
+            bar.phase(task, "classifying", total)
+        bar.scans(task, done, total)
+
+    def phase(name: str) -> None:
+        state["phase"] = "compiling" if name == "classifying" else name
+        bar.phase(task, state["phase"])
+
+    return progress, phase
+
+
 # ------------------------------------------------------------------------------ classify
 
 
 def _classify_impl(logs: list[Path], output: Path, config: Optional[Path], quiet: bool, jobs: Optional[int] = None,
-                   ray: bool = False, ray_address: Optional[str] = None, force: bool = False, **flags: Any) -> None:
+                   ray: bool = False, ray_address: Optional[str] = None, force: bool = False,
+                   plot: Optional[Path] = None, plot_scans: str = "", **flags: Any) -> None:
     from .batch import expand_logs
     from .errors import DynslamError
 
@@ -47,6 +130,7 @@ def _classify_impl(logs: list[Path], output: Path, config: Optional[Path], quiet
         paths, many = expand_logs(logs)
     except DynslamError as err:
         _fail(str(err))
+    _check_plot(plot, plot_scans, several=len(paths) > 1 or many)
     if len(paths) > 1 or many:
         if output.exists() and not output.is_dir():
             _fail(f"{output}: with several logs the output must be a directory")
@@ -64,44 +148,68 @@ def _classify_impl(logs: list[Path], output: Path, config: Optional[Path], quiet
         check_writable(output)  # before the work, not after it
     except DynslamError as err:
         _fail(str(err))
-    if any(r.status == "failed" for r in _classify_here(paths, [output], params, quiet)):
+    if any(r.status == "failed" for r in _classify_here(paths, [output], params, quiet, plot, plot_scans)):
         raise typer.Exit(1)
+
+
+def _check_plot(plot: Optional[Path], plot_scans: str, *, several: bool) -> None:
+    """classify --plot: one log, a .png that can be written (checked before the work)."""
+    if plot is None:
+        if plot_scans:
+            _fail(f"--plot-scans {plot_scans}: expected --plot PNG as well")
+        return
+    if several:
+        _fail("--plot draws the labels of one log; classify several logs without it and draw each with dynslam show")
+    if plot.suffix.lower() != ".png":
+        _fail(f"--plot {plot}: expected a .png file")
+    from .errors import DynslamError
+    from .io.atomic import check_writable
+
+    try:
+        check_writable(plot)
+    except DynslamError as err:
+        _fail(str(err))
 
 
 def _done_line(name: str, scans: int, share: float, seconds: float, target) -> str:
     return f"{name}: {scans} scans, {share:.1%} of returns dynamic, {seconds:.1f} s -> {target}"
 
 
-def _classify_here(paths: list[Path], targets: list[Path], params, quiet: bool) -> list:
-    """Classify logs one after the other in this process, with a progress bar per log."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
+def _classify_here(paths: list[Path], targets: list[Path], params, quiet: bool, plot: Optional[Path] = None,
+                   plot_scans: str = "") -> list:
+    """Classify logs one after the other in this process, with a progress line per log (phases
+    reading, compiling, classifying, writing; scans counted to the total). ``plot``: a
+    picture of the (one) log's labels, ``plot_scans`` 'A:B' of its scans."""
     from .batch import LogResult, classify_file
     from .errors import DynslamError
 
     results = []
-    with Progress(
-        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-        disable=quiet, transient=False, console=None,
-    ) as bar:
+    with _Phases(quiet) as bar:
         for path, target in zip(paths, targets):
-            task = bar.add_task(path.name, total=None)
+            task = bar.add(path.name)
+            progress, phase = _pipeline_callbacks(bar, task)
             t0 = time.perf_counter()
             try:
-                log, result = classify_file(path, target, params, lambda done, total: (
-                    _check_interrupted(), bar.update(task, completed=done, total=total)))
+                log, result = classify_file(path, target, params, progress, phase)
+                if plot is not None:
+                    from .viz import parse_scans, plot_labels
+
+                    phase("drawing")
+                    scans = parse_scans(plot_scans, log.n_scans) if plot_scans else None
+                    plot_labels(log, result.labels, plot, title=path.name, scans=scans)
             except DynslamError as err:
                 results.append(LogResult(str(path), str(target), "failed", seconds=time.perf_counter() - t0,
                                          error=str(err)))
                 bar.console.print(f"error: {err}", markup=False, highlight=False, soft_wrap=True)
-                bar.remove_task(task)
+                bar.remove(task)
                 continue
             lab = result.labels
             dyn, ret = int((lab == 1).sum()), int((lab >= 0).sum())
             seconds = time.perf_counter() - t0
             results.append(LogResult(str(path), str(target), "done", log.n_scans, dyn, ret, seconds))
-            bar.remove_task(task)
-            bar.console.print(_done_line(path.name, log.n_scans, dyn / max(ret, 1), seconds, target),
+            bar.remove(task)
+            bar.console.print(_done_line(path.name, log.n_scans, dyn / max(ret, 1), seconds, target)
+                              + (f", picture {plot}" if plot is not None else ""),
                               markup=False, highlight=False, soft_wrap=True)
     return results
 
@@ -168,6 +276,10 @@ def _classify_many(paths: list[Path], output: Path, params, quiet: bool, jobs: O
         raise typer.Exit(1)
 
 
+_LASER_HELP = ("the laser: a LaserScan topic of an MCAP file or bag, or a CARMEN log's laser record type "
+               "(FLASER, RLASER, RAWLASER1..4, ROBOTLASER1..2); '' picks the only one")
+
+
 def _classify_signature() -> inspect.Signature:
     """classify's parameters: the fixed ones, then one --flag per field of Params."""
     from .config import Params
@@ -181,6 +293,14 @@ def _classify_signature() -> inspect.Signature:
                           default=typer.Option(None, "--config", "-c", help="JSON or TOML file of parameters; flags override it.")),
         inspect.Parameter("quiet", inspect.Parameter.KEYWORD_ONLY, annotation=bool,
                           default=typer.Option(False, "--quiet", "-q", help="No progress bar.")),
+        inspect.Parameter("plot", inspect.Parameter.KEYWORD_ONLY, annotation=Optional[Path],
+                          default=typer.Option(None, "--plot", show_default=False, metavar="PNG",
+                                               help="One log: also draw its labels (static grey, dynamic red) to this "
+                                                    "PNG, 40 pixels per metre or more (see dynslam show).",
+                                               rich_help_panel="Picture")),
+        inspect.Parameter("plot_scans", inspect.Parameter.KEYWORD_ONLY, annotation=str,
+                          default=typer.Option("", "--plot-scans", show_default=False, metavar="A:B",
+                                               help="Draw only scans A to B-1 (zoomed in).", rich_help_panel="Picture")),
         inspect.Parameter("jobs", inspect.Parameter.KEYWORD_ONLY, annotation=Optional[int],
                           default=typer.Option(None, "--jobs", "-j", show_default=False,
                                                help="Several logs: worker processes (1: one after the other in this "
@@ -202,14 +322,20 @@ def _classify_signature() -> inspect.Signature:
         flag = f"--{name.replace('_', '-')}"
         if kind is bool:
             flag = f"{flag}/--no-{name.replace('_', '-')}"
+        names = [flag]
         if name == "solver":
             from .solvers import SOLVERS
 
             doc = f"{doc}: {', '.join(SOLVERS)}"
+        if name == "scan_topic":
+            names.append("--laser")
+            doc = _LASER_HELP
         params.append(inspect.Parameter(
             name, inspect.Parameter.KEYWORD_ONLY, annotation=Optional[kind],
-            default=typer.Option(None, flag, help=f"{doc} \\[default: {default}]",
-                                 show_default=False, rich_help_panel="Parameters"),
+            # on/off flags have a --no- form: their own panel, so that its column does not
+            # squeeze the long names of the others
+            default=typer.Option(None, *names, help=f"{doc} \\[default: {default!r}]", show_default=False,
+                                 rich_help_panel="On/off parameters" if kind is bool else "Parameters"),
         ))
     return inspect.Signature(params)
 
@@ -244,7 +370,7 @@ def classify(**kwargs: Any) -> None:
     with the same parameters are skipped (--force redoes them); a summary table ends the run.
     """
     logs, output, config, quiet = (kwargs.pop(k) for k in ("logs", "output", "config", "quiet"))
-    run = {k: kwargs.pop(k) for k in ("jobs", "ray", "ray_address", "force")}
+    run = {k: kwargs.pop(k) for k in ("jobs", "ray", "ray_address", "force", "plot", "plot_scans")}
     _classify_impl(logs, output, config, quiet, **run, **kwargs)
 
 
@@ -257,18 +383,27 @@ app.command("classify")(classify)
 
 @app.command()
 def convert(
-    log: Path = typer.Argument(..., help="Input log (.log, .txt, .clf, .mcap).", show_default=False),
-    output: Path = typer.Argument(..., help="Output log (.mcap for ROS 2, .log for text).", show_default=False),
+    log: Path = typer.Argument(..., help="Input log (.log, .txt, .clf: CMU or CARMEN text; .mcap; .bag, .db3: ROS bags).",
+                               show_default=False),
+    output: Path = typer.Argument(..., help="Output log (.mcap: ROS 2; .clf: CARMEN, metres; .log, .txt: CMU, centimetres).",
+                                  show_default=False),
     max_range_m: float = typer.Option(80.0, help="Ranges at or above this are no return (the LaserScan's range_max)."),
     min_range_m: float = typer.Option(0.0, help="Ranges at or below this are no return (the LaserScan's range_min)."),
-    scan_topic: str = typer.Option("", help="MCAP input: the LaserScan topic ('' : the only one)."),
-    odom_topic: str = typer.Option("", help="MCAP input: Odometry or tf topic ('' : guessed)."),
+    scan_topic: str = typer.Option("", "--scan-topic", "--laser", help=_LASER_HELP[0].upper() + _LASER_HELP[1:] + "."),
+    odom_topic: str = typer.Option("", help="MCAP or bag input: Odometry or tf topic ('' : guessed)."),
 ) -> None:
     """Convert a laser log between formats, e.g. a text log to a ROS 2 MCAP.
 
-    [bold]Example[/bold]
+    [bold]Examples[/bold]
 
       dynslam convert robotdata1.log robotdata1.mcap
+
+      dynslam convert intel.clf intel.mcap --laser FLASER
+
+      dynslam convert run.bag run.clf --scan-topic /front/scan
+
+    A .clf holds FLASER records (ROBOTLASER1 for other beam geometries) and ODOM; a .log
+    the CMU robotdata records (180-degree scans from -90 degrees only).
 
     The MCAP holds /scan (sensor_msgs/LaserScan, no return as +inf), /odom
     (nav_msgs/Odometry), /tf (odom -> base_link) and /tf_static (base_link -> laser).
@@ -301,7 +436,14 @@ def demo(
 ) -> None:
     """Generate a small scene (a room, a walking person), classify it and draw it.
 
-    Needs no data: prints how many beams were found dynamic against the truth.
+    Needs no data: prints how many beams were found dynamic against the truth, and writes
+    [cyan]demo.png[/cyan] and [cyan]demo.labels.npz[/cyan] into the output directory.
+
+    [bold]Examples[/bold]
+
+      dynslam demo
+
+      dynslam demo -o /tmp/demo --seed 3
     """
     from .config import Params
     from .errors import DynslamError
@@ -527,10 +669,13 @@ def sweep_command(
 @app.command()
 def tune(
     output: Path = typer.Option(..., "--output", "-o", help="JSON config to write (for dynslam classify --config)."),
-    scenes: str = typer.Option("crowd,street,stop_and_go,follow,office,corridor", help="Training scene families, comma separated."),
+    scenes: str = typer.Option("crowd,street,stop_and_go,follow,office,corridor", show_default=False,
+                               help="Training scene families, comma separated \\[default: crowd, street, stop_and_go, "
+                                    "follow, office, corridor]."),
     seeds: str = typer.Option("1", help="Training seeds, comma separated."),
-    names: str = typer.Option("gate_radius_m,delta0_m,delta_per_m,sigma_min,init_threshold",
-                              help="Parameters to tune, comma separated."),
+    names: str = typer.Option("gate_radius_m,delta0_m,delta_per_m,sigma_min,init_threshold", show_default=False,
+                              help="Parameters to tune, comma separated \\[default: gate_radius_m, delta0_m, "
+                                   "delta_per_m, sigma_min, init_threshold]."),
     steps: int = typer.Option(80, help="Adam steps."),
     batch: int = typer.Option(16, help="Windows per step."),
     lr: float = typer.Option(0.05, help="Adam learning rate (on log-parameters)."),
@@ -581,12 +726,15 @@ def tune(
 
 @app.command("map")
 def map_command(
-    log_path: Path = typer.Argument(..., metavar="LOG", help="Log file (.log, .txt, .clf).", show_default=False),
+    log_path: Path = typer.Argument(..., metavar="LOG", help="Log file (.log, .txt, .clf, .mcap, .bag, .db3).", show_default=False),
     output: Path = typer.Option(..., "--output", "-o", help="Directory for the outputs (created if missing)."),
     labels: Optional[Path] = typer.Option(None, "--labels", help="Labels .npz from `dynslam classify` (else the log is classified first)."),
     no_filter: bool = typer.Option(False, "--no-filter", help="Map with every beam, the moving ones too."),
     odometry: str = typer.Option("numpy-icp", "--odometry", help="numpy-icp or kiss-icp."),
     config: Optional[Path] = typer.Option(None, "--config", "-c", help="JSON or TOML file of parameters (classification and mapping)."),
+    scan_topic: str = typer.Option("", "--scan-topic", "--laser", show_default=False,
+                                   help=_LASER_HELP[0].upper() + _LASER_HELP[1:] + " (else the config's scan_topic)."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
     """Register the scans on their static beams and build an occupancy grid.
 
@@ -598,7 +746,8 @@ def map_command(
 
     Writes [cyan]trajectory.tum[/cyan] (laser poses, metres), [cyan]map.pgm[/cyan] +
     [cyan]map.yaml[/cyan] (ROS map_server), [cyan]map.png[/cyan] and [cyan]map_labels.png[/cyan]
-    (static beams blue, dynamic red).
+    (static beams blue, dynamic red). The progress line names the phase: reading, compiling,
+    classifying, registering (ICP, counted in scans), building the grid, writing.
     """
     import numpy as np
 
@@ -611,27 +760,38 @@ def map_command(
         _fail(f"--odometry {odometry!r}: expected one of {', '.join(BACKENDS)}")
     try:
         check_writable(output, directory=True)
-        params = _params(config, {})
-        log = read_log(log_path, max_range_m=params.max_range_m, min_range_m=params.min_range_m)
-        lab = None
-        if labels is not None:
-            lab = read_labels(labels).labels
-            if lab.shape != (log.n_scans, log.n_beams):
-                raise InputError(f"{labels}: labels have shape {lab.shape}; {log_path} has "
-                                 f"{log.n_scans} scans x {log.n_beams} beams")
-        t0 = time.perf_counter()
-        if lab is None and not no_filter:
-            from .pipeline import classify_log
+        params = _params(config, {"scan_topic": scan_topic or None})
+        with _Phases(quiet) as bar:
+            task = bar.add(log_path.name)
+            bar.phase(task, "reading")
+            log = read_log(log_path, max_range_m=params.max_range_m, min_range_m=params.min_range_m,
+                           scan_topic=params.scan_topic, odom_topic=params.odom_topic, odom_frame=params.odom_frame)
+            lab = None
+            if labels is not None:
+                lab = read_labels(labels).labels
+                if lab.shape != (log.n_scans, log.n_beams):
+                    raise InputError(f"{labels}: labels have shape {lab.shape}; {log_path} has "
+                                     f"{log.n_scans} scans x {log.n_beams} beams")
+            t0 = time.perf_counter()
+            if lab is None and not no_filter:
+                from .pipeline import classify_log
 
-            lab = classify_log(log, params).labels
-        t_classify = time.perf_counter() - t0
-        from .mapping import build_map, map_quality
-        from .mapping.writers import write_map_outputs
+                progress, phase = _pipeline_callbacks(bar, task)
+                phase("classifying")
+                progress(0, log.n_scans)
+                lab = classify_log(log, params, progress=progress).labels
+            t_classify = time.perf_counter() - t0
+            from .mapping import build_map, map_quality
+            from .mapping.writers import write_map_outputs
 
-        t1 = time.perf_counter()
-        result = build_map(log, lab, filtered=not no_filter, backend=odometry, params=params)
-        t_map = time.perf_counter() - t1
-        paths = write_map_outputs(output, log, result)  # all files (and the directory) or none
+            t1 = time.perf_counter()
+            result = build_map(log, lab, filtered=not no_filter, backend=odometry, params=params,
+                               progress=lambda done, total: bar.scans(task, done, total),
+                               phase=lambda name: bar.phase(task, name, log.n_scans if name == "registering" else None))
+            t_map = time.perf_counter() - t1
+            bar.phase(task, "writing")
+            paths = write_map_outputs(output, log, result)  # all files (and the directory) or none
+            bar.remove(task)
     except DynslamError as err:
         _fail(str(err))
     q = map_quality(result.grid)
@@ -657,6 +817,10 @@ def eval_traj(
 
     The same figures as [cyan]evo_ape tum TRUTH EST -a[/cyan] and [cyan]evo_rpe tum TRUTH EST[/cyan]
     (translation part; RPE rotation in degrees as with [cyan]-r angle_deg[/cyan]), in the plane.
+
+    [bold]Example[/bold]
+
+      dynslam simulate crowd -o sim && dynslam map sim/crowd-seed0.log -o map && dynslam eval-traj sim/crowd-seed0.tum map/trajectory.tum
     """
     from .errors import DynslamError
     from .io.tum import read_tum
@@ -678,13 +842,134 @@ def eval_traj(
         typer.echo(f"{label:10s}" + "".join(f"{stats[n]:10.4f}" for n in names))
 
 
+#: Stages of ``dynslam params``: (heading, first parameter of the stage) in declaration order;
+#: a parameter belongs to the last stage that starts at or before it (a heading whose first
+#: parameter does not exist is skipped).
+PARAM_STAGES = (
+    ("reading: how a log's readers pick and clip the data", "max_range_m"),
+    ("3D point clouds", "cloud_players"),
+    ("windows and association", "window"),
+    ("features", "delta0_m"),
+    ("initial labels", "init"),
+    ("energy terms", "pair_weight"),
+    ("differentiable classifier (dynslam tune)", "mf_temperature"),
+    ("minimiser: solver, static group, bounds", "solver"),
+    ("execution: batching and devices", "chunk_windows"),
+    ("mapping (dynslam map: numpy after classification, never compiled)", "icp_metric"),
+)
+#: Stages whose parameters never enter a compiled program, and single parameters that do not.
+_UNCOMPILED_STAGES = ("reading", "mapping")
+_UNCOMPILED = ("icp_voxel_m",)
+
+
+def param_stages() -> list[tuple[str, list[tuple[str, Any, str, str]]]]:
+    """[(stage heading, [(name, default, tag, doc), ...]), ...] of every parameter, in order.
+
+    ``tag`` is 'recompiles' (a new value compiles a new program), 'sweep' (a number the
+    compiled program takes as an array: dynslam sweep varies it in one compilation) or ''
+    (read outside the compiled program)."""
+    from .config import NumericParams, Params
+
+    starts = {first: heading for heading, first in PARAM_STAGES}
+    stages: list[tuple[str, list]] = []
+    for name, default, static, doc in Params.describe():
+        if name in starts or not stages:
+            stages.append((starts.get(name, PARAM_STAGES[0][0]), []))
+        heading = stages[-1][0]
+        compiled = not heading.startswith(_UNCOMPILED_STAGES) and name not in _UNCOMPILED
+        tag = "sweep" if name in NumericParams._fields else ("recompiles" if static and compiled else "")
+        stages[-1][1].append((name, default, tag, _LASER_HELP if name == "scan_topic" else doc))
+    return stages
+
+
 @app.command("params")
 def list_params() -> None:
-    """List every parameter with its default and meaning."""
-    from .config import Params
+    """List every parameter by stage, with its default and meaning.
 
-    for name, default, static, doc in Params.describe():
-        typer.echo(f"{name} = {default!r}{'  (static)' if static else ''}\n    {doc}")
+    [recompiles] marks a parameter whose new value compiles a new program (seconds, once per
+    value); [sweep] one the compiled program takes as a number, so [cyan]dynslam sweep[/cyan]
+    varies it without recompiling. Untagged ones are read outside the compiled program.
+
+    [bold]Examples[/bold]
+
+      dynslam params
+
+      dynslam params | grep -A1 delta0_m
+
+      dynslam classify run.log -o run.npz --delta0-m 0.05 --window 10      (set any as a flag)
+    """
+    typer.echo("Every parameter by stage: NAME = DEFAULT, then its meaning. Set them as classify flags "
+               "(--delta0-m 0.05), in a --config JSON/TOML file, or with sweep --set NAME=VALUE.")
+    typer.echo("Tags: [recompiles] a new value compiles a new program (seconds, once per value); "
+               "[sweep] a number the compiled program takes as an array, so dynslam sweep varies it "
+               "without recompiling; untagged: read outside the compiled program.")
+    for heading, rows in param_stages():
+        typer.echo(f"\n{heading}")
+        for name, default, tag, doc in rows:
+            typer.echo(f"  {name} = {default!r}" + (f"  [{tag}]" if tag else ""))
+            typer.echo(f"      {doc}")
+
+
+# ------------------------------------------------------------------------------ show
+
+
+@app.command("show")
+def show(
+    labels: Path = typer.Argument(..., metavar="LABELS.npz", help="Labels from dynslam classify.", show_default=False),
+    log_path: Path = typer.Argument(..., metavar="LOG", help="The log they label (read as it was classified: the "
+                                    "labels file's max_range_m, scan_topic, ...).", show_default=False),
+    output: Path = typer.Option(..., "--output", "-o", metavar="PNG", help="Picture to write (.png)."),
+    scans: str = typer.Option("", "--scans", metavar="A:B", show_default=False,
+                              help="Only scans A to B-1 (zoomed in to at least 1200 pixels across)."),
+    truth: Optional[Path] = typer.Option(None, "--truth", show_default=False,
+                                         help="True labels .npz (from dynslam simulate): a second panel."),
+    px_per_m: float = typer.Option(40.0, "--px-per-m", help="Least scale of the picture, pixels per metre."),
+) -> None:
+    """Draw labels on their log: static returns grey, dynamic red, the laser path blue.
+
+    The picture is sized by the ground it shows (40 pixels per metre or more, so a person is
+    a visible cluster on a 40 m map; at most 6000 pixels a side), the legend above the data.
+
+    [bold]Examples[/bold]
+
+      dynslam show robotdata1.labels.npz robotdata1.log -o r1.png
+
+      dynslam show robotdata1.labels.npz robotdata1.log -o r1-zoom.png --scans 389:419
+
+      dynslam show sim/crowd-seed11.labels.npz sim/crowd-seed11.log --truth sim/crowd-seed11.truth.npz -o crowd.png
+    """
+    import math
+
+    from .errors import DynslamError, InputError
+    from .io import read_labels, read_log
+    from .io.atomic import check_writable
+    from .viz import parse_scans, plot_labels
+
+    if output.suffix.lower() != ".png":
+        _fail(f"--output {output}: expected a .png file")
+    if not (math.isfinite(px_per_m) and px_per_m > 0):
+        _fail(f"--px-per-m {px_per_m:g}: expected a positive number")
+    try:
+        check_writable(output)
+        lab = read_labels(labels)
+        keys = ("max_range_m", "min_range_m", "scan_topic", "odom_topic", "odom_frame")
+        opts = {k: lab.params[k] for k in keys if k in lab.params}
+        log = read_log(log_path, **opts)
+        if lab.labels.shape != (log.n_scans, log.n_beams):
+            raise InputError(f"{labels}: labels have shape {lab.labels.shape}; {log_path} has {log.n_scans} scans x "
+                             f"{log.n_beams} beams; expected the labels of this log")
+        tru = None
+        if truth is not None:
+            tru = read_labels(truth).labels
+            if tru.shape != lab.labels.shape:
+                raise InputError(f"{truth}: true labels have shape {tru.shape}, the labels {lab.labels.shape}; expected the same")
+        sel = parse_scans(scans, log.n_scans) if scans else None
+        plot_labels(log, lab.labels, output, truth=tru, title=log_path.name, scans=sel, px_per_m=px_per_m)
+    except DynslamError as err:
+        _fail(str(err))
+    picked = range(log.n_scans)[sel or slice(None)]
+    dyn = int((lab.labels[sel or slice(None)] == 1).sum())
+    typer.echo(f"{log_path.name}: scans {picked.start}-{picked.stop - 1}, {dyn} dynamic returns -> {output}")
 
 
 _interrupted = False  # set by a Ctrl-C during a command; see _interruptible
@@ -727,8 +1012,34 @@ def _interruptible(fn):
     return run
 
 
+def _warnings_as_lines(fn):
+    """A :class:`~dynslam_jax.DynslamWarning` during a command prints as one
+    ``warning: ...`` line on standard error, every time it is raised."""
+    import warnings
+
+    from .errors import DynslamWarning
+
+    @functools.wraps(fn)
+    def run(*args: Any, **kwargs: Any) -> Any:
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", DynslamWarning)
+            previous = warnings.showwarning
+
+            def show(message, category, filename, lineno, file=None, line=None):
+                if issubclass(category, DynslamWarning):
+                    typer.echo(f"warning: {message}", err=True)
+                else:
+                    previous(message, category, filename, lineno, file, line)
+
+            warnings.showwarning = show
+            return fn(*args, **kwargs)
+
+    return run
+
+
 for _info in app.registered_commands:
-    _info.callback = _interruptible(_info.callback)
+    _info.callback = _warnings_as_lines(_interruptible(_info.callback))
+    _info.cls = _Command
 
 
 def main() -> None:
