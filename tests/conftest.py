@@ -13,7 +13,7 @@ jax.config.update("jax_numpy_rank_promotion", "raise")
 
 def _data_dir() -> Path:
     """``shared/data`` beside the project, or beside a folder above it (a worktree under
-    ``wt/`` sees the same data as the main checkout)."""
+    ``wt/`` sees the same data as the main checkout). ``$DYNSLAM_DATA`` overrides it."""
     here = Path(__file__).resolve().parents[1]
     for base in here.parents:
         if (base / "shared" / "data").is_dir():
@@ -26,10 +26,20 @@ DATA = Path(os.environ["DYNSLAM_DATA"]) if os.environ.get("DYNSLAM_DATA") else _
 REAL_LOGS = {"robotdata1.log": 713, "run_1.log": 915}
 
 
+def missing_data(names=tuple(REAL_LOGS)) -> str:
+    """The skip reason of a test that needs the real logs ``names``, or '' if they are there."""
+    missing = [n for n in names if not (DATA / n).is_file()]
+    if not missing:
+        return ""
+    return (f"real data missing: {', '.join(missing)} not in {DATA} (set DYNSLAM_DATA to the directory "
+            "that holds the real logs; README, Real logs)")
+
+
 @pytest.fixture(scope="session")
 def data_dir() -> Path:
-    if not all((DATA / name).exists() for name in REAL_LOGS):
-        pytest.skip(f"the real logs are not in {DATA}")
+    reason = missing_data()
+    if reason:
+        pytest.skip(reason)
     return DATA
 
 

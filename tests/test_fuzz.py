@@ -21,7 +21,7 @@ from dynslam_jax.io.mcap import read_mcap_log, write_mcap_log
 from dynslam_jax.io.text import read_text_log
 from dynslam_jax.sim import demo_scene
 
-from .conftest import DATA
+from .conftest import DATA, missing_data
 
 FUZZ = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture],
                 database=None)
@@ -67,8 +67,8 @@ def test_text_reader_on_arbitrary_bytes(work, data):
 @pytest.fixture(scope="module")
 def real_lines() -> list[str]:
     path = DATA / "robotdata1.log"
-    if not path.exists():
-        pytest.skip(f"the real logs are not in {DATA}")
+    if missing_data(["robotdata1.log"]):
+        pytest.skip(missing_data(["robotdata1.log"]))
     with open(path) as fh:  # a few dozen real lines, L and O records
         return [next(fh) for _ in range(40)]
 

@@ -106,7 +106,7 @@ def test_binary_garbage(tmp_path):
 def test_missing_file_and_unknown_extension(tmp_path):
     with pytest.raises(LogFormatError, match="no such file"):
         read_log(tmp_path / "absent.log")
-    other = tmp_path / "scan.bag"
+    other = tmp_path / "scan.pcap"  # .bag is read since issue 17
     other.write_text(GOOD)
     with pytest.raises(LogFormatError, match="unknown log format"):
         read_log(other)

@@ -162,14 +162,15 @@ def test_bag_reads_like_the_log_it_holds(small, tmp_path, suffix, odometry):
         np.testing.assert_array_equal(getattr(log, field), getattr(mc, field))
 
 
-def test_classify_a_bag_from_the_cli_and_write_labels_as_mcap(small, tmp_path):
-    bag = write_bag(tmp_path / "s.bag", small)
+def test_classify_a_bag_from_the_cli_and_write_labels_as_mcap(tmp_path):
+    log, _ = room_log(beam_angles(180), n_scans=40, seed=6)  # the tests' shared compiled shape
+    bag = write_bag(tmp_path / "s.bag", log)
     npz, out = tmp_path / "s.labels.npz", tmp_path / "s.labelled.mcap"
     for target in (npz, out):
-        res = runner.invoke(app, ["classify", str(bag), "-o", str(target), "-q", "--window", "4"])
+        res = runner.invoke(app, ["classify", str(bag), "-o", str(target), "-q", "--window", "5"])
         assert res.exit_code == 0, res.output
     labels = read_labels(npz).labels
-    np.testing.assert_array_equal(labels, classify(read_log(bag), window=4))
+    np.testing.assert_array_equal(labels, classify(read_log(bag), window=5))
     back = read_log(out, scan_topic="/scan/static")  # labels written back as MCAP
     np.testing.assert_array_equal(back.valid, labels == 0)
 
