@@ -86,10 +86,15 @@ def timed(fn, repeats: int):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--log", type=Path, default=ROOT.parent / "shared" / "data" / "robotdata1.log")
+    ap.add_argument("--log", type=Path, default=None,
+                    help="the log (default: robotdata1.log in $DYNSLAM_DATA, else in a shared/data folder above)")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--skip-numpy", action="store_true")
     args = ap.parse_args()
+    if args.log is None:
+        from dynslam_jax.landscape import find_data
+
+        args.log = find_data("robotdata1.log", ROOT)
 
     import jax
 

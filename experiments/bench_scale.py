@@ -209,7 +209,8 @@ def section_sweep(log) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--log", type=Path, default=ROOT.parent / "shared" / "data" / "robotdata1.log")
+    ap.add_argument("--log", type=Path, default=None,
+                    help="the log (default: robotdata1.log in $DYNSLAM_DATA, else in a shared/data folder above)")
     ap.add_argument("--only", choices=("chunks", "rss", "players", "window", "sweep"), action="append")
     ap.add_argument("--lengths", type=int, nargs="+", default=[1000, 5000, 20000])
     ap.add_argument("--players", type=int, nargs="+", default=[180, 512, 1024, 2048, 4096])
@@ -218,6 +219,10 @@ def main() -> None:
                     help="configuration to time (default: the defaults; also DYNSLAM_BENCH_CONFIG)")
     ap.add_argument("--_rss-child", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.log is None:
+        from dynslam_jax.landscape import find_data
+
+        args.log = find_data("robotdata1.log", ROOT)
     if args.config:
         os.environ["DYNSLAM_BENCH_CONFIG"] = args.config
     if args._rss_child:

@@ -119,10 +119,13 @@ def real(data: Path, params: Params) -> list[dict]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--data", type=Path, default=ROOT.parent.parent / "shared" / "data")
+    ap.add_argument("--data", type=Path, default=None,
+                    help="directory of the real logs (default: $DYNSLAM_DATA, else a shared/data folder above)")
     args = ap.parse_args()
-    if not args.data.exists():
-        args.data = Path("/work/shared/data")
+    if args.data is None:
+        from dynslam_jax.landscape import find_data
+
+        args.data = find_data("robotdata1.log", ROOT).parent
     params = Params()
     rows = synthetic(params)
     print("\n| scene | method | beams | ATE rmse [m] | RPE rmse [m] | RPE rmse [deg] | ms/scan |")
