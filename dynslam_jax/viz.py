@@ -16,7 +16,8 @@ from .errors import InputError
 from .io.atomic import atomic_path
 from .log import LaserLog
 
-__all__ = ["plot_labels", "draw_labels", "label_figure", "parse_scans", "PX_PER_M", "MAX_PX"]
+__all__ = ["plot_labels", "draw_labels", "label_figure", "sized_axes", "legend_above", "parse_scans", "dot_px",
+           "PX_PER_M", "MAX_PX"]
 
 STATIC_COLOUR, DYNAMIC_COLOUR = "0.55", "#d62728"
 PX_PER_M = 40.0  # pixels per metre at least (unless MAX_PX caps it)
@@ -44,7 +45,13 @@ def parse_scans(text: str, n_scans: int) -> slice:
     return slice(lo, hi)
 
 
-def _points_px(diameter_px: float) -> float:
+def dot_px(px_per_m: float | None) -> float:
+    """Diameter in pixels of a static endpoint's dot at a scale of ``px_per_m`` (3 cm, 1.6-6 px;
+    dynamic ones are drawn 2.2 times as wide)."""
+    return 1.6 if px_per_m is None else float(np.clip(0.03 * px_per_m, 1.6, 6.0))
+
+
+def points_px(diameter_px: float) -> float:
     """matplotlib scatter size (points squared) of a dot ``diameter_px`` pixels wide."""
     return (diameter_px * 72.0 / DPI) ** 2
 
@@ -58,12 +65,12 @@ def draw_labels(ax, log: LaserLog, labels: np.ndarray, *, scans: slice | None = 
     scans = scans or slice(None)
     pts = log.endpoints_world()[scans]
     lab = np.asarray(labels)[scans]
-    static_px = 1.6 if px_per_m is None else float(np.clip(0.03 * px_per_m, 1.6, 6.0))
+    static_px = dot_px(px_per_m)
     drawn = {}
     for value, colour, diameter in ((0, STATIC_COLOUR, static_px), (1, DYNAMIC_COLOUR, 2.2 * static_px)):
         sel = lab == value
         drawn[value] = int(sel.sum())
-        ax.scatter(pts[sel][:, 0], pts[sel][:, 1], s=_points_px(diameter), c=colour, linewidths=0,
+        ax.scatter(pts[sel][:, 0], pts[sel][:, 1], s=points_px(diameter), c=colour, linewidths=0,
                    label=f"{'static' if value == 0 else 'dynamic'} ({sel.sum()})", zorder=2 + value)
     ax.plot(log.laser_poses[scans, 0], log.laser_poses[scans, 1], "b-", lw=1, label="laser path", zorder=4)
     ax.set_aspect("equal")
@@ -84,6 +91,37 @@ def _extent(log: LaserLog, scans: slice) -> tuple[float, float, float, float]:
     return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
 
 
+def sized_axes(width_m: float, height_m: float, *, panels: int = 1, px_per_m: float = PX_PER_M,
+               max_px: int = MAX_PX, legend_rows: int = 1):
+    """A figure of ``panels`` axes side by side, each showing ``width_m`` x ``height_m`` metres at
+    a scale of at least ``px_per_m`` (and enough for :data:`MIN_PX` on the longer side), at most
+    ``max_px`` pixels a side, with margins for the ticks and, above each, a legend of
+    ``legend_rows`` rows. Returns (fig, axes, scale in pixels per metre)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    longest = max(width_m, height_m, 1e-3)
+    scale = min(max(px_per_m, MIN_PX / longest), max_px / longest)
+    panel_w, panel_h = math.ceil(width_m * scale), math.ceil(height_m * scale)
+    m = dict(_MARGIN_PX, top=_MARGIN_PX["top"] + 20 * (legend_rows - 1))
+    width = panels * (m["left"] + panel_w + m["right"])
+    height = m["bottom"] + panel_h + m["top"]
+    fig = plt.figure(figsize=(width / DPI, height / DPI), dpi=DPI)
+    axes = []
+    for k in range(panels):
+        left = k * (m["left"] + panel_w + m["right"]) + m["left"]
+        axes.append(fig.add_axes((left / width, m["bottom"] / height, panel_w / width, panel_h / height)))
+    return fig, axes, scale
+
+
+def legend_above(ax, *, title: str = "", ncol: int = 3) -> None:
+    """The axes' legend above them, outside the data."""
+    ax.legend(title=title or None, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=ncol, fontsize=8,
+              title_fontsize=9, markerscale=2, frameon=False, borderaxespad=0.2, alignment="left")
+
+
 def label_figure(
     log: LaserLog,
     labels: np.ndarray,
@@ -95,36 +133,22 @@ def label_figure(
     max_px: int = MAX_PX,
 ):
     """The figure :func:`plot_labels` saves: returns (fig, axes, scale in pixels per metre)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     scans = scans or slice(None)
     x0, x1, y0, y1 = _extent(log, scans)
-    w_m, h_m = x1 - x0, y1 - y0
-    longest = max(w_m, h_m)
-    scale = max(px_per_m, MIN_PX / longest)
-    scale = min(scale, max_px / longest)
-    panel_w, panel_h = math.ceil(w_m * scale), math.ceil(h_m * scale)
     panels = [("classified", labels)] + ([("truth", truth)] if truth is not None else [])
-    ncol = 3 if panel_w >= 420 else 1  # a narrow panel stacks its legend's entries
-    m = dict(_MARGIN_PX, top=_MARGIN_PX["top"] + (0 if ncol == 3 else 40))
-    width = len(panels) * (m["left"] + panel_w + m["right"])
-    height = m["bottom"] + panel_h + m["top"]
-    fig = plt.figure(figsize=(width / DPI, height / DPI), dpi=DPI)
-    axes = []
-    for k, (name, lab) in enumerate(panels):
-        left = k * (m["left"] + panel_w + m["right"]) + m["left"]
-        ax = fig.add_axes((left / width, m["bottom"] / height, panel_w / width, panel_h / height))
+    longest = max(x1 - x0, y1 - y0)
+    narrow = (x1 - x0) * min(max(px_per_m, MIN_PX / longest), max_px / longest) < 420
+    ncol = 1 if narrow else 3  # a narrow panel stacks its legend's entries
+    fig, axes, scale = sized_axes(x1 - x0, y1 - y0, panels=len(panels), px_per_m=px_per_m, max_px=max_px,
+                                  legend_rows=3 if narrow else 1)
+    for ax, (name, lab) in zip(axes, panels):
         draw_labels(ax, log, lab, scans=scans, legend=False, px_per_m=scale)
         ax.set_xlim(x0, x1)
         ax.set_ylim(y0, y1)
-        ax.legend(title=name, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=ncol, fontsize=8,
-                  title_fontsize=9, markerscale=2, frameon=False, borderaxespad=0.2, alignment="left")
-        axes.append(ax)
+        legend_above(ax, title=name, ncol=ncol)
     picked = range(log.n_scans)[scans]
     what = f"scans {picked.start}-{picked.stop - 1} of {log.n_scans}"
+    height = fig.get_figheight() * DPI
     fig.suptitle(f"{title + ': ' if title else ''}{what}, {scale:.0f} px/m", y=1 - 8 / height, va="top", fontsize=10)
     return fig, axes, scale
 

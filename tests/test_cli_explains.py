@@ -126,6 +126,12 @@ def test_map_progress_names_its_phases(tmp_path, room):
     for phase in ("reading", "compiling", "classifying", "registering", "building the grid", "writing"):
         assert f"room.log {phase}" in text, phase
     assert "40/40 scans" in text
+    # map_labels.png shows the grid at 40 px per metre or more
+    import matplotlib.image as mpimg
+
+    w_cells, _, cell_m = re.search(r"grid (\d+) x (\d+) cells of ([\d.]+) m", res.output).groups()
+    width_px = mpimg.imread(tmp_path / "map" / "map_labels.png").shape[1]
+    assert width_px >= 40 * int(w_cells) * float(cell_m)
 
 
 # ------------------------------------------------------------------------------ pictures

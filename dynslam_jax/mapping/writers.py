@@ -100,32 +100,36 @@ def _save(fig, path: str | Path, dpi: int) -> None:
     _plt().close(fig)
 
 
-def write_labels_png(path: str | Path, log: LaserLog, result: MapResult, *, title: str = "", dpi: int = 120) -> None:
+def write_labels_png(path: str | Path, log: LaserLog, result: MapResult, *, title: str = "") -> None:
     """The grid with every beam endpoint drawn at the estimated poses: static blue, dynamic
-    red (grey when the log was mapped without labels), and the estimated laser path."""
-    plt = _plt()
+    red (grey when the log was mapped without labels), and the estimated laser path. Sized by
+    the grid's extent like :func:`dynslam_jax.viz.plot_labels` (>= 40 px per metre, <= 6000 px
+    a side), the legend above the map."""
+    from ..viz import DPI, dot_px, legend_above, points_px, sized_axes
+
     poses = result.odometry.poses
     ang = poses[:, 2:3] + log.beam_angles_rad[None, :]
     r = np.where(log.valid, log.ranges_m.astype(np.float64), np.nan)
     ends = np.stack([poses[:, :1] + r * np.cos(ang), poses[:, 1:2] + r * np.sin(ang)], axis=-1)
-    fig, ax = plt.subplots(figsize=(9, 7.5))
-    _draw_grid(ax, result.grid)
-    if result.labels is None:
-        sel = log.valid
-        ax.scatter(ends[sel][:, 0], ends[sel][:, 1], s=0.4, c="0.4", linewidths=0, label=f"return, not labelled ({sel.sum()})")
-    else:
-        for value, colour, name, size in ((0, "#1f77b4", "static", 0.4), (1, "#d62728", "dynamic", 0.6)):
-            sel = (result.labels == value) & log.valid
-            ax.scatter(ends[sel][:, 0], ends[sel][:, 1], s=size, c=colour, linewidths=0, label=f"{name} ({sel.sum()})")
-    ax.plot(poses[:, 0], poses[:, 1], "-", c="#2ca02c", lw=1, label="laser path")
     h, w = result.grid.log_odds.shape
     x0, y0 = result.grid.origin_xy_m
-    ax.set_xlim(x0, x0 + w * result.grid.resolution_m)
-    ax.set_ylim(y0, y0 + h * result.grid.resolution_m)
-    ax.set_title(title or f"{result.backend}, {'static beams' if result.filtered else 'every beam'}")
-    ax.legend(loc="upper right", fontsize=8, markerscale=8)
-    fig.tight_layout()
-    _save(fig, path, dpi)
+    res = result.grid.resolution_m
+    fig, (ax,), scale = sized_axes(w * res, h * res)
+    _draw_grid(ax, result.grid)
+    small = points_px(dot_px(scale))
+    if result.labels is None:
+        sel = log.valid
+        ax.scatter(ends[sel][:, 0], ends[sel][:, 1], s=small, c="0.4", linewidths=0, label=f"return, not labelled ({sel.sum()})")
+    else:
+        for value, colour, name, size in ((0, "#1f77b4", "static", small), (1, "#d62728", "dynamic", 2.2**2 * small)):
+            sel = (result.labels == value) & log.valid
+            ax.scatter(ends[sel][:, 0], ends[sel][:, 1], s=size, c=colour, linewidths=0, label=f"{name} ({sel.sum()})",
+                       zorder=2 + value)
+    ax.plot(poses[:, 0], poses[:, 1], "-", c="#2ca02c", lw=1, label="laser path", zorder=4)
+    ax.set_xlim(x0, x0 + w * res)
+    ax.set_ylim(y0, y0 + h * res)
+    legend_above(ax, title=title or f"{result.backend}, {'static beams' if result.filtered else 'every beam'}")
+    _save(fig, path, DPI)
 
 
 def write_comparison_png(path: str | Path, grids: Sequence[OccupancyGrid], titles: Sequence[str], *, dpi: int = 110) -> None:
