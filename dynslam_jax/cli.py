@@ -60,11 +60,19 @@ class _Phases:
 
     def __init__(self, quiet: bool):
         from rich.console import Console
-        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+        from rich.progress import BarColumn, Progress, ProgressColumn, TextColumn
+        from rich.text import Text
+
+        class Elapsed(ProgressColumn):
+            """Time since the log's task began (rich's own column stops when a phase's bar is full)."""
+
+            def render(self, task) -> Text:
+                s = int(time.monotonic() - task.fields["t0"])
+                return Text(f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}", style="progress.elapsed")
 
         self.bar = Progress(
             TextColumn("{task.fields[name]}"), TextColumn("[bold]{task.fields[phase]:<17}"), BarColumn(),
-            TextColumn("{task.fields[count]}"), TimeElapsedColumn(), disable=quiet, transient=False,
+            TextColumn("{task.fields[count]}"), Elapsed(), disable=quiet, transient=False,
             console=Console(),  # this command's terminal, not one rich saw earlier in the process
         )
 
@@ -80,7 +88,7 @@ class _Phases:
         return self.bar.console
 
     def add(self, name: str) -> int:
-        return self.bar.add_task("", total=None, name=name, phase="starting", count="")
+        return self.bar.add_task("", total=None, name=name, phase="starting", count="", t0=time.monotonic())
 
     def phase(self, task: int, name: str, total: int | None = None) -> None:
         """A new phase: its bar restarts, counting to ``total`` scans (None: no count)."""
