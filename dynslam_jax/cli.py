@@ -13,15 +13,22 @@ import typer
 import typer.core
 
 
-class _Command(typer.core.TyperCommand):
-    """Help without a type column for on/off flags (typer would show '<bool>' for them)."""
+def _no_bool_metavar(params: list) -> list:
+    """On/off flags without a type in the help (typer would show '<bool>' for them)."""
+    for param in params:
+        if getattr(param, "is_flag", False) and param.metavar is None:
+            param.metavar = ""
+    return params
 
+
+class _Command(typer.core.TyperCommand):
     def get_params(self, ctx):
-        params = super().get_params(ctx)
-        for param in params:
-            if getattr(param, "is_flag", False) and param.metavar is None:
-                param.metavar = ""
-        return params
+        return _no_bool_metavar(super().get_params(ctx))
+
+
+class _Group(typer.core.TyperGroup):
+    def get_params(self, ctx):
+        return _no_bool_metavar(super().get_params(ctx))
 
 
 app = typer.Typer(
@@ -31,6 +38,7 @@ app = typer.Typer(
     add_completion=False,
     rich_markup_mode="rich",
     pretty_exceptions_enable=False,
+    cls=_Group,
 )
 
 

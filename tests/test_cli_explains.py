@@ -46,6 +46,13 @@ def test_every_help_has_an_example_and_nothing_cut(command, columns):
     assert max(len(line) for line in res.output.splitlines()) <= int(columns)
 
 
+def test_top_level_help_lists_every_command_without_types_for_flags():
+    res = runner.invoke(app, ["--help"], env={"COLUMNS": "100"})
+    assert res.exit_code == 0 and "<bool>" not in res.output and "…" not in res.output
+    for command in COMMANDS:
+        assert f" {command} " in res.output
+
+
 def test_help_lists_the_new_formats_and_the_laser_option():
     res = runner.invoke(app, ["convert", "--help"], env={"COLUMNS": "120"})
     for needle in (".bag", ".db3", "CARMEN", "--laser"):
