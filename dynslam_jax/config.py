@@ -130,7 +130,7 @@ class Params:
         static=True,
     )
     pose_refinement: str = _field(
-        "odometry",
+        "scan_to_scan",
         "'odometry': the log's laser poses; 'scan_to_scan': each increment between consecutive "
         "scans replaced by the one that aligns them (robust point-to-line ICP from the odometry)",
         static=True,
@@ -164,12 +164,12 @@ class Params:
         0.01, "projective: growth of delta per metre of the point's range (m/m)", static=False
     )
     propensity_cap: float = _field(
-        float("inf"), "each companion's |d_i - d_j| in the propensity is clipped to this (multiples "
+        3.0, "each companion's |d_i - d_j| in the propensity is clipped to this (multiples "
         "of delta; inf: the paper's Eq. 13), so a few outlying companions cannot make two alike "
         "players repel", static=False,
     )
     evidence: str = _field(
-        "mean", "a player's own evidence, thresholded by the start and by the field: the 'mean' "
+        "median", "a player's own evidence, thresholded by the start and by the field: the 'mean' "
         "of its normalised displacements over the observing companions, or their 'median' "
         "(robust to a few outlying companions)", static=True, choices=("mean", "median"),
     )
@@ -196,11 +196,11 @@ class Params:
         1.0, "weight of the paper's pairwise term (Eq. 12: sizes and propensities)", static=False
     )
     pair_normalise: bool = _field(
-        False, "scale the pairwise couplings symmetrically so that every player's pairwise mass is "
+        True, "scale the pairwise couplings symmetrically so that every player's pairwise mass is "
         "the window's coupling scale (Eq. 12 makes a small, noisy player follow the majority)", static=True,
     )
     field_weight: float = _field(
-        0.0,
+        3.0,
         "weight of the external field, each player's own evidence c_i * clip(init_threshold - "
         "mean_d_i, -field_cap, field_cap) (c_i its share of observing companions), in units of "
         "the window's coupling scale (0: the paper's energy)",
@@ -210,7 +210,7 @@ class Params:
         6.0, "the field's evidence is clipped to +-this many multiples of delta", static=False
     )
     smooth_weight: float = _field(
-        0.0,
+        1.0,
         "weight of the spatial coherence between neighbouring players on one surface, in units of "
         "the window's coupling scale (0: none, the paper's energy)",
         static=False,
@@ -408,12 +408,15 @@ class Params:
     @classmethod
     def paper(cls, **changes: Any) -> "Params":
         """The paper-faithful configuration (the report's choices where the paper is silent):
-        forward windows, nearest-endpoint association, unmatched beams dynamic, the static
-        group of larger mean size, delta = 5 cm + 1 cm per metre travelled, and the report's
-        sequential single-flip optimiser."""
+        the log's odometry poses, forward windows, nearest-endpoint association, unmatched
+        beams dynamic, delta = 5 cm + 1 cm per metre travelled, the paper's energy (Eq. 12
+        alone: sizes and uncapped propensities, no field, no coherence), the static group of
+        larger mean size, and the report's sequential single-flip optimiser."""
         base = dict(association="nearest", window_placement="forward", static_group="size",
-                    unmatched="dynamic", delta0_m=0.05, delta_per_range=0.0, solver="icm",
-                    pair_weight=1.0, field_weight=0.0, smooth_weight=0.0)
+                    unmatched="dynamic", delta0_m=0.05, delta_per_range=0.0, delta_per_turn=0.0, solver="icm",
+                    pose_refinement="odometry", laser_time_offset_s=0.0, evidence="mean",
+                    propensity_cap=float("inf"), pair_normalise=False, pair_weight=1.0, field_weight=0.0,
+                    smooth_weight=0.0)
         return cls(**{**base, **changes})
 
     def numeric(self) -> "NumericParams":

@@ -86,7 +86,7 @@ TUNABLE: dict[str, str] = {
 #: What ``dynslam tune`` changes by default (the projective pipeline): the uncertainty model,
 #: the evidence's threshold and the weights of the energy's three terms.
 DEFAULT_TUNED = ("delta0_m", "delta_per_range", "delta_per_turn", "gate_radius_m", "init_threshold",
-                 "pair_weight", "field_weight", "smooth_weight", "smooth_radius_m")
+                 "propensity_cap", "pair_weight", "field_weight", "smooth_weight", "smooth_radius_m")
 #: ... and with the nearest-endpoint association (the paper's), whose other terms it lacks.
 PAPER_TUNED = ("gate_radius_m", "delta0_m", "delta_per_m", "sigma_min", "init_threshold")
 
@@ -94,8 +94,9 @@ PAPER_TUNED = ("gate_radius_m", "delta0_m", "delta_per_m", "sigma_min", "init_th
 def paper_start(params: Params | None = None) -> Params:
     """The default pipeline (association, windows, poses, solver) with the paper's numeric
     values: delta 5 cm + 1 cm per metre travelled, no growth with range or turn, 1 m gate,
-    threshold 1, the pairwise term alone (field and coherence at zero). ``dynslam tune --start
-    paper`` starts here."""
+    threshold 1, the pairwise term alone (field and coherence at zero; the propensity keeps the
+    structure's cap, which an uncapped start could not tune). ``dynslam tune --start paper``
+    starts here."""
     base = params or Params()
     ref = Params.paper()
     return base.replace(delta0_m=ref.delta0_m, delta_per_m=ref.delta_per_m, delta_per_range=0.0, delta_per_turn=0.0,

@@ -60,26 +60,75 @@ TUNE_SCENE = ("office", 1)  # a training seed: DUFOMap's settings are chosen her
 NO_MOVERS = "corridor"
 
 
-def configurations() -> list[tuple[str, Params]]:
-    """(row name, Params): the defaults, the paper, and the chain from one to the other."""
+TRAIN = (1, 2, 3)  # the seeds the defaults and the best single threshold were chosen on
+THRESHOLDS = tuple(float(t) for t in np.round(np.arange(0.5, 4.01, 0.25), 2))
+
+
+def best_threshold(families, seeds=TRAIN) -> tuple[float, float]:
+    """The init_threshold whose labels alone (solver 'threshold', the defaults' features) have
+    the least mean error (1 - AA, SA where a family has no movers) over the families, on the
+    training seeds: (threshold, that mean error)."""
+    from dynslam_jax.tune import hard_labels, scene_windows
+
+    base = Params(solver="threshold")
+    groups = {f: scene_windows([f], list(seeds), base, every=2) for f in families}
+    best, best_err = THRESHOLDS[0], math.inf
+    for thr in THRESHOLDS:
+        p = base.replace(init_threshold=thr)
+        errs = []
+        for f in families:
+            truth = np.concatenate([g.truth.ravel() for g in groups[f]])
+            pred = np.concatenate([np.where(g.valid, hard_labels(g, p), -1).ravel() for g in groups[f]])
+            sc = score(truth, pred)
+            errs.append(1 - (sc.sa if math.isnan(sc.aa) else sc.aa))
+        if np.mean(errs) < best_err:
+            best, best_err = thr, float(np.mean(errs))
+    return best, best_err
+
+
+def configurations(threshold: float | None = None) -> list[tuple[str, Params]]:
+    """(row name, Params): the defaults; what the energy adds (its start alone, the best single
+    threshold, each term alone and together); the pose step; the paper; the chain from the
+    paper to the defaults."""
+    d = Params()
+    rows = [("dynslam-jax defaults", d),
+            ("threshold start alone (solver threshold)", d.replace(solver="threshold"))]
+    if threshold is not None:
+        rows.append((f"best single threshold on the same features ({threshold:g}, training seeds)",
+                     d.replace(solver="threshold", init_threshold=threshold)))
+    rows += [
+        ("paper's pairwise term alone", d.replace(field_weight=0.0, smooth_weight=0.0)),
+        ("  pairwise + field", d.replace(smooth_weight=0.0)),
+        ("  pairwise + coherence", d.replace(field_weight=0.0)),
+        ("  field + coherence, no pairwise term", d.replace(pair_weight=0.0)),
+        ("  all three, pairwise not normalised", d.replace(pair_normalise=False)),
+        ("defaults with the log's odometry poses", d.replace(pose_refinement="odometry")),
+        ("defaults with the mean as evidence", d.replace(evidence="mean")),
+        ("defaults with in-window alignment (align_iterations=2)", d.replace(align_iterations=2)),
+    ]
     chain = [
         ("paper + projective association", dict(association="projective")),
         ("  + centered windows", dict(window_placement="centered")),
         ("  + displacement static rule", dict(static_group="displacement")),
         ("  + unmatched static", dict(unmatched="static")),
-        ("  + delta0 3 cm, +1 cm per m of range", dict(delta0_m=0.03, delta_per_range=0.01)),
-        ("  + solver seeded (= defaults)", dict(solver="seeded")),
+        ("  + solver seeded", dict(solver="seeded")),
+        ("  + scan-to-scan poses", dict(pose_refinement="scan_to_scan")),
+        ("  + robust evidence and propensity (median, cap)", dict(evidence="median", propensity_cap=d.propensity_cap)),
+        ("  + normalised pairwise term", dict(pair_normalise=True)),
+        ("  + tuned values: delta, field, coherence (= defaults)",
+         {n: getattr(d, n) for n in ("delta0_m", "delta_per_m", "delta_per_range", "delta_per_turn", "gate_radius_m",
+                                     "sigma_min", "init_threshold", "pair_weight", "field_weight", "field_cap",
+                                     "smooth_weight", "smooth_radius_m", "smooth_per_range", "smooth_contrast")}),
     ]
-    rows = [("dynslam-jax defaults", Params()), ("paper-faithful (Params.paper())", Params.paper())]
+    rows.append(("paper-faithful (Params.paper())", Params.paper()))
     changes: dict = {}
     for name, step in chain:
         changes = {**changes, **step}
         rows.append((name, Params.paper(**changes)))
     # The chain must end exactly at the defaults, or the ablation does not explain them.
-    if rows[-1][1] != Params():
-        diff = {k: v for k, v in Params().to_dict().items() if rows[-1][1].to_dict()[k] != v}
+    if rows[-1][1] != d:
+        diff = {k: v for k, v in d.to_dict().items() if rows[-1][1].to_dict()[k] != v}
         raise AssertionError(f"the ablation chain does not end at the defaults; still differs in {diff}")
-    rows.append(("defaults + align_iterations=2", Params(align_iterations=2)))
     return rows
 
 
@@ -133,7 +182,9 @@ def main(argv=None) -> None:
     families = list(SCENES)
     t_start = time.perf_counter()
 
-    methods: list[tuple[str, object]] = [(name, p) for name, p in configurations()]
+    thr, thr_err = best_threshold(families, TRAIN[:1] if args.quick else TRAIN)
+    print(f"best single threshold on the training seeds: {thr:g} (mean error {thr_err:.4f})", flush=True)
+    methods: list[tuple[str, object]] = [(name, p) for name, p in configurations(thr)]
     notes = []
     if dufomap_available():
         best, best_aa, n_grid, t_grid = tune_dufomap(args.quick)

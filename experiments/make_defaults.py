@@ -14,7 +14,8 @@ evaluations (``STEPS x BATCH``):
   runs with the same settings;
 * random search: configurations drawn log-uniformly in RANGES, each scored by the hard classifier's
   AA (pooled, every family) on ``EVAL_WINDOWS`` random training windows;
-* grid: the same on a grid of GRID_LEVELS values per tuned parameter (its size x windows = budget).
+* grid: the same on a grid of GRID_LEVELS values of each of GRID_NAMES, the others at the start
+  (its size x windows = budget).
 
 Each result is then scored by the hard classifier on the held-back seeds HELD of every family
 (beams pooled per family; AA, SA where a family has no movers). The gradient result is written to
@@ -48,10 +49,11 @@ EVAL_WINDOWS = 64
 #: search ranges (log-uniform; init_threshold uniform) for the random search and the grid
 RANGES = {
     "delta0_m": (0.01, 0.2), "delta_per_range": (1e-3, 0.05), "delta_per_turn": (1e-3, 0.5),
-    "gate_radius_m": (0.2, 2.0), "init_threshold": (0.5, 3.0), "pair_weight": (0.01, 3.0),
+    "gate_radius_m": (0.2, 2.0), "init_threshold": (0.5, 3.0), "propensity_cap": (0.5, 20.0), "pair_weight": (0.01, 3.0),
     "field_weight": (0.01, 10.0), "smooth_weight": (0.01, 10.0), "smooth_radius_m": (0.02, 0.5),
 }
-GRID_LEVELS = 2
+GRID_NAMES = ("delta0_m", "init_threshold", "field_weight", "smooth_weight")  # the grid's axes (others at the start)
+GRID_LEVELS = 5
 
 
 def structure() -> Params:
@@ -96,7 +98,7 @@ def random_search(groups, start: Params, budget: int, rng) -> tuple[Params, floa
 
 def grid_search(groups, start: Params, budget: int, rng) -> tuple[Params, float, int]:
     axes = []
-    for name in DEFAULT_TUNED:
+    for name in GRID_NAMES:
         lo, hi = RANGES[name]
         if name == "init_threshold":
             axes.append(np.linspace(lo, hi, GRID_LEVELS + 2)[1:-1])
@@ -106,7 +108,7 @@ def grid_search(groups, start: Params, budget: int, rng) -> tuple[Params, float,
     per = max(1, budget // len(points))
     best, best_aa = start, -1.0
     for pt in points:
-        p = start.replace(**{n: float(v) for n, v in zip(DEFAULT_TUNED, pt)})
+        p = start.replace(**{n: float(v) for n, v in zip(GRID_NAMES, pt)})
         aa = hard_aa(subsample(groups, per, rng), p)
         if aa > best_aa:
             best, best_aa = p, aa
@@ -127,20 +129,21 @@ def held_back(configs: dict[str, Params], seeds, families) -> dict:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true", help="a smoke run: 20 steps, seed 1 to train, 11 to score")
+    ap.add_argument("--quick", action="store_true", help="a smoke run: 10 steps of 8 windows, seed 1 to train, 11 to score")
     args = ap.parse_args(argv)
-    steps, train_seeds, held = (20, (1,), (11,)) if args.quick else (STEPS, TRAIN, HELD)
+    steps, train_seeds, held = (10, (1,), (11,)) if args.quick else (STEPS, TRAIN, HELD)
+    batch = 8 if args.quick else BATCH
     families = list(SCENES)
     t0 = time.perf_counter()
     start = paper_start(structure())
     groups = scene_windows(families, list(train_seeds), start, every=EVERY)
     n_train = sum(len(g.dist) for g in groups)
     print(f"{n_train} training windows in {len(groups)} shape groups ({time.perf_counter() - t0:.0f} s)", flush=True)
-    budget = steps * BATCH
+    budget = steps * batch
     rng = np.random.default_rng(0)
 
     t = time.perf_counter()
-    res = tune(groups, start, names=DEFAULT_TUNED, steps=steps, batch=BATCH, lr=LR, seed=0,
+    res = tune(groups, start, names=DEFAULT_TUNED, steps=steps, batch=batch, lr=LR, seed=0,
                callback=lambda k, loss, v: print(f"  step {k + 1} loss {loss:.4f}", flush=True)
                if (k + 1) % max(steps // 10, 1) == 0 else None)
     t_grad = time.perf_counter() - t
@@ -161,7 +164,7 @@ def main(argv=None) -> None:
     scores = held_back(configs, held, families)
 
     lines = [f"Training: seeds {', '.join(map(str, train_seeds))} of every family, every {EVERY}th window "
-             f"({n_train} windows); budget {budget} window evaluations ({steps} Adam steps x {BATCH}). "
+             f"({n_train} windows); budget {budget} window evaluations ({steps} Adam steps x {batch}). "
              f"Held-back seeds {', '.join(map(str, held))}; AA per family (SA where a family has no movers).", ""]
     lines += ["| configuration | " + " | ".join(families) + " | mean error (movers) |",
               "|" + "---|" * (len(families) + 2)]

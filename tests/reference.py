@@ -9,6 +9,8 @@ README's "How a log is classified", steps 3-4 (``projective_reference``).
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 
@@ -42,33 +44,84 @@ def window_reference(log, k, companions, *, gate, delta0, delta_per_m, sigma_min
     return player, d, sizes, P
 
 
-def icm_reference(P, s, mask, x, *, max_sweeps, rtol=1e-6):
-    """The report's optimiser: sequential single flips in index order, from labels x."""
+# ------------------------------------------------------------------------------ energy and minimisers
+# The one numpy reference of the energy, its minimum and the report's optimiser, for every test.
+
+
+def paper_energy(P, s, mask, x):
+    """The paper's Eq. 12 with two groups, straight from its definition:
+    sum_{i != j} (s_j p_ij / s_i) [x_i != x_j] over players."""
+    e = 0.0
+    for i in range(len(s)):
+        for j in range(len(s)):
+            if i != j and mask[i] and mask[j] and x[i] != x[j]:
+                e += s[j] * P[i, j] / s[i]
+    return e
+
+
+def paper_couplings(P, s, mask):
+    """(n, n) float64 J with sum_{i<j} J_ij [x_i != x_j] = paper_energy (loops, as defined)."""
     n = len(s)
-    W = np.zeros((n, n))
-    for i in np.flatnonzero(mask):
-        for j in np.flatnonzero(mask):
-            if i != j:
-                W[i, j] = s[j] * P[i, j] / s[i]
-    J = W + W.T
-    x = x.copy()
+    J = np.zeros((n, n))
+    for i in range(n):
+        for j in range(n):
+            if i != j and mask[i] and mask[j]:
+                J[i, j] = s[j] * P[i, j] / s[i] + s[i] * P[j, i] / s[j]
+    return J
+
+
+def energy_np(J, x, h=None):
+    """E(x) = sum_{i<j} J_ij [x_i != x_j] + sum_i h_i x_i, float64 (J zero for non-players)."""
+    x = np.asarray(x)
+    J = np.asarray(J, np.float64)
+    e = 0.0
+    for i in range(len(x)):
+        for j in range(i + 1, len(x)):
+            if x[i] != x[j]:
+                e += J[i, j]
+    if h is not None:
+        e += float(np.sum(np.where(x == 1, np.asarray(h, np.float64), 0.0)))
+    return e
+
+
+def brute_force(J, mask, h=None, nonempty=False):
+    """The lowest E over every labelling of the players (non-players 0), float64."""
+    players = np.flatnonzero(mask)
+    best = np.inf
+    for bits in itertools.product((0, 1), repeat=len(players)):
+        if nonempty and len(players) >= 2 and len(set(bits)) < 2:
+            continue
+        x = np.zeros(len(mask), np.int8)
+        x[players] = bits
+        best = min(best, energy_np(J, x, h))
+    return 0.0 if best == np.inf else best
+
+
+def icm_reference(J, mask, x0, h=None, *, max_sweeps=10, rtol=1e-6):
+    """The report's optimiser as a plain loop: index-order sweeps of single flips that lower E
+    by more than rtol of the player's coupling (and field) mass. Returns labels (not oriented)."""
+    J = np.asarray(J, np.float32)
+    h = np.zeros(len(x0), np.float32) if h is None else np.where(mask, h, 0.0).astype(np.float32)
+    x = np.where(mask, x0, 0).astype(np.int8)
+    sigma = np.where(mask, 2.0 * x - 1.0, -1.0).astype(np.float32)
+    tol = rtol * (np.abs(J).sum(1) + np.abs(h))
     for _ in range(max_sweeps):
         flipped = False
-        for i in np.flatnonzero(mask):
-            sigma = 2.0 * x - 1.0
-            gain = sigma[i] * (J[i] @ sigma)
-            if gain < -rtol * np.abs(J[i]).sum():
-                x[i] = 1 - x[i]
+        for i in range(len(x)):
+            if mask[i] and sigma[i] * (J[i] @ sigma - h[i]) < -tol[i]:
+                sigma[i] = -sigma[i]
                 flipped = True
         if not flipped:
             break
-    # the static group is the one with the larger mean size
-    g0, g1 = mask & (x == 0), mask & (x == 1)
-    m0 = s[g0].mean() if g0.any() else -np.inf
-    m1 = s[g1].mean() if g1.any() else -np.inf
-    if m1 > m0:
-        x = np.where(mask, 1 - x, x)
-    return np.where(mask, x, 0)
+    return (sigma > 0).astype(np.int8)
+
+
+def orient(x, mask, score):
+    """The orientation rule without a field: the group of larger mean ``score`` is static (0)."""
+    x = np.where(mask, x, 0)
+    m1 = score[mask & (x == 1)].mean() if np.any(mask & (x == 1)) else -np.inf
+    m0 = score[mask & (x == 0)].mean() if np.any(mask & (x == 0)) else -np.inf
+    return np.where(mask & (m1 > m0), 1 - x, x)
 
 
 def projective_reference(ranges_ref, valid_ref, ranges_nbr, valid_nbr, rel_pose, travelled_m, angles, *,

@@ -14,7 +14,7 @@ from dynslam_jax.io.text import beam_angles
 from dynslam_jax.pipeline import initial_labels
 from dynslam_jax.sim import cast_circles, cast_segments
 
-from .reference import icm_reference, window_reference
+from .reference import icm_reference, orient, paper_couplings, window_reference
 
 P0 = Params.paper()  # the numpy reference implements the paper's formulas
 
@@ -56,7 +56,8 @@ def test_pipeline_labels_match_numpy_reference(real_logs):
             sigma_min=P0.sigma_min,
         )
         x0 = ((d.mean(axis=0) > P0.init_threshold) & player).astype(np.int8)
-        x = icm_reference(P, sizes, player, x0, max_sweeps=P0.max_sweeps)
+        x = orient(icm_reference(paper_couplings(P, sizes, player), player, x0, max_sweeps=P0.max_sweeps), player,
+                   sizes)
         want = np.where(log.valid[k], np.where(player, x, 1), -1)
         assert (got[k] != want).sum() <= 2, f"scan {k}: {np.flatnonzero(got[k] != want)}"
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
 from functools import lru_cache, partial
 
 import jax
@@ -17,6 +16,9 @@ from dynslam_jax.core.energy import couplings
 from dynslam_jax.core.features import point_features
 from dynslam_jax.solvers import BASELINES, INFEASIBLE, REGISTRY, solve_couplings
 from dynslam_jax.solvers.seeded import seeded_expansion, seeds
+
+from .reference import brute_force as _brute_force
+from .reference import energy_np, icm_reference, orient
 
 N = 12  # every test problem is padded to this size: one compilation per method
 T = 4
@@ -65,22 +67,8 @@ def stack(probs):
     return tuple(np.stack([p[k] for p in probs]) for k in range(5))
 
 
-def energy_np(J, x):
-    x = np.asarray(x)
-    return 0.5 * float(np.sum(np.where(x[:, None] != x[None, :], J.astype(np.float64), 0.0)))
-
-
 def brute_force(J, mask, nonempty):
-    """Lowest energy over every labelling of the players (numpy, float64)."""
-    players = np.flatnonzero(mask)
-    best = np.inf
-    for bits in itertools.product((0, 1), repeat=len(players)):
-        if nonempty and len(players) >= 2 and len(set(bits)) < 2:
-            continue
-        x = np.zeros(len(mask), np.int8)
-        x[players] = bits
-        best = min(best, energy_np(J, x))
-    return best
+    return _brute_force(J, mask, None, nonempty)
 
 
 @lru_cache(maxsize=None)
@@ -110,8 +98,10 @@ def test_registry_lists_solvers_and_baselines_apart():
     assert set(BASELINES) == {"kmeans", "threshold", "seeded_unpolished"}
     for name in SOLVERS:
         assert Params(solver=name).solver == name
+    for name in BASELINES:  # the baselines are one flag away: what the energy adds over them
+        assert Params(solver=name).solver == name
     with pytest.raises(ConfigError):
-        Params(solver="kmeans")
+        Params(solver="nope")
     with pytest.raises(ConfigError):
         Params.from_dict({"nonempty": "yes"})
     assert Params.from_dict({"nonempty": True}).nonempty is True
@@ -226,37 +216,12 @@ def test_minimisers_reach_single_flip_minima_and_exact_is_lowest(seed):
             assert np.all(gains[probs[1][k]] >= -tol[probs[1][k]]), method
 
 
-def icm_reference(J, mask, x0, max_sweeps=10, rtol=1e-6):
-    """The report's optimiser as a plain loop: index-order sweeps of improving flips."""
-    J = J.astype(np.float32)
-    x = np.where(mask, x0, 0).astype(np.int8)
-    sigma = np.where(mask, 2.0 * x - 1.0, -1.0).astype(np.float32)
-    tol = rtol * np.abs(J).sum(1)
-    for _ in range(max_sweeps):
-        flipped = False
-        for i in range(len(x)):
-            if mask[i] and sigma[i] * (J[i] @ sigma) < -tol[i]:
-                sigma[i] = -sigma[i]
-                flipped = True
-        if not flipped:
-            break
-    return (sigma > 0).astype(np.int8)
-
-
-def normalise(x, mask, s):
-    """finish()'s rule: group 0 is the one of larger mean size."""
-    x = np.where(mask, x, 0)
-    m1 = s[mask & (x == 1)].mean() if np.any(mask & (x == 1)) else -np.inf
-    m0 = s[mask & (x == 0)].mean() if np.any(mask & (x == 0)) else -np.inf
-    return np.where(mask & (m1 > m0), 1 - x, x)
-
-
 def test_icm_equals_the_plain_loop():
     probs = random_problems(7)
     res = run_all("icm", False, probs)
     for k in range(len(NAMES)):
         J, mask, x0, s = (a[k] for a in probs[:4])
-        np.testing.assert_array_equal(res.labels[k], normalise(icm_reference(J, mask, x0), mask, s))
+        np.testing.assert_array_equal(res.labels[k], orient(icm_reference(J, mask, x0), mask, s))
 
 
 def seeded_reference(J, mask, d):
@@ -307,7 +272,7 @@ def test_kmeans_equals_the_plain_loop():
             if np.array_equal(new, x):
                 break
             x = new
-        np.testing.assert_array_equal(res.labels[k], normalise(x.astype(np.int8), mask, s))
+        np.testing.assert_array_equal(res.labels[k], orient(x.astype(np.int8), mask, s))
 
 
 def degenerate_problems():
@@ -356,3 +321,81 @@ def test_pipeline_takes_the_solver_and_the_constraint():
     res = classify_log(log, Params(window=4, nonempty=True, chunk_windows=16))
     assert res.labels.shape == (12, 40) and np.all(np.isfinite(res.energy))
     assert np.all((res.status == INFEASIBLE) == (res.n_players < 2))
+
+
+# ------------------------------------------------------------------------------ each method's own dynamics
+
+
+def _two_clusters_with_a_field():
+    """Two tight clusters of 4 (J = 4 inside, 0.5 across); the field wants cluster A dynamic
+    (h = -3) and B static (+3). From all static every single flip raises E (+11), so single-flip
+    descent is stuck at E = 0 while the minimum, A dynamic, has E = -4."""
+    n = 8
+    J = np.zeros((n, n), np.float32)
+    for grp in (range(0, 4), range(4, 8)):
+        for i in grp:
+            for j in grp:
+                if i != j:
+                    J[i, j] = 4.0
+    J[:4, 4:] = J[4:, :4] = 0.5
+    h = np.array([-3.0] * 4 + [3.0] * 4, np.float32)
+    return jnp.asarray(J), jnp.ones(n, bool), jnp.zeros(n, jnp.int8), jnp.asarray(h)
+
+
+def test_single_flips_are_stuck_on_the_two_cluster_problem():
+    from dynslam_jax.solvers.icm import _descend
+
+    J, mask, x0, h = _two_clusters_with_a_field()
+    x, _, status = _descend(J, mask, x0, None, 10, False, False, field=h)
+    assert np.asarray(x).tolist() == [0] * 8 and int(status) == 0
+    assert _brute_force(np.asarray(J), np.ones(8, bool), np.asarray(h)) == pytest.approx(-4.0)
+
+
+def test_mean_field_annealing_itself_escapes_the_single_flip_minimum():
+    """The annealed marginals, rounded and before any polish, are the minimum (without the
+    annealing loop they would be the start)."""
+    from dynslam_jax.solvers.mean_field import anneal
+
+    J, mask, x0, h = _two_clusters_with_a_field()
+    q = np.asarray(anneal(J, mask, x0, 100, h))
+    assert ((q > 0.5).astype(int)).tolist() == [1, 1, 1, 1, 0, 0, 0, 0]
+    assert np.all(np.abs(q - 0.5) > 0.4)  # annealed to near 0 / 1
+
+
+def test_the_annealed_relaxation_itself_escapes_the_single_flip_minimum():
+    from dynslam_jax.solvers.relaxation import relax
+
+    J, mask, x0, h = _two_clusters_with_a_field()
+    z = np.asarray(relax(J, mask, x0, 200, h))
+    assert ((z > 0).astype(int)).tolist() == [1, 1, 1, 1, 0, 0, 0, 0]
+
+
+def test_parallel_flips_themselves_descend():
+    """From a start with half the players wrong, the parallel steps alone reach the minimum in a
+    few steps (each step flips several players at once; a single-flip order needs more)."""
+    from dynslam_jax.solvers.parallel import parallel_descent
+
+    J, mask, _, h = _two_clusters_with_a_field()
+    x1 = jnp.asarray([1, 0, 1, 0, 1, 0, 1, 0], jnp.int8)
+    x, steps, done = parallel_descent(J, mask, x1, 1000, False, h)
+    assert np.asarray(x).tolist() == [1, 1, 1, 1, 0, 0, 0, 0] and bool(done)
+    assert 1 <= int(steps) < 4
+
+
+@pytest.mark.parametrize("method", SOLVERS)
+def test_every_solver_takes_exactly_the_documented_arguments(method):
+    """solve(P, s) alone, with init, with mask, with a field: every minimiser, no displacements."""
+    rng = np.random.default_rng(4)
+    n = 10
+    d = rng.gamma(1.0, 1.0, size=(4, n))
+    P = (1.0 - np.abs(d[:, :, None] - d[:, None, :]).mean(axis=0)).astype(np.float32)
+    s = rng.uniform(0.5, 3.0, n).astype(np.float32)
+    mask = rng.random(n) < 0.8
+    init = (d.mean(axis=0) > 1.0).astype(np.int8)
+    for kw in ({}, {"init": init}, {"mask": mask}, {"mask": mask, "init": init, "field": rng.normal(0, 1, n)}):
+        res = solve(P, s, method=method, **kw)
+        lab = np.asarray(res.labels)
+        assert lab.shape == (n,) and set(np.unique(lab)) <= {0, 1}
+        J = np.asarray(couplings(jnp.asarray(P), jnp.asarray(s), jnp.asarray(kw.get("mask", np.ones(n, bool)))))
+        h = None if "field" not in kw else np.where(kw["mask"], kw["field"], 0.0)
+        assert float(res.energy) == pytest.approx(energy_np(J, lab, h), rel=1e-4, abs=1e-3)

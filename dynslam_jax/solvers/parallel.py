@@ -21,12 +21,12 @@ from ..core.energy import energy
 from .base import MAX_ITER, flip_allowed, register
 from .icm import FLIP_RTOL, POLISH_SWEEPS, polish
 
-__all__ = ["icm_parallel"]
+__all__ = ["icm_parallel", "parallel_descent"]
 
 
-def icm_parallel(J, mask, x0, key, max_iter, aux=None, nonempty: bool = False):
-    del key
-    field = jnp.zeros(J.shape[:1], J.dtype) if aux is None else jnp.where(mask, aux.field, 0.0)
+def parallel_descent(J, mask, x0, max_iter: int, nonempty: bool = False, field=None):
+    """The parallel flips alone (before the polish): (x, steps, done)."""
+    field = jnp.zeros(J.shape[:1], J.dtype) if field is None else jnp.where(mask, field, 0.0)
 
     def _energy(J, sigma):  # the one energy (its masked sum: no drift over the steps)
         return energy(J, (sigma > 0).astype(jnp.int8), field)
@@ -76,7 +76,13 @@ def icm_parallel(J, mask, x0, key, max_iter, aux=None, nonempty: bool = False):
 
     init = (sigma, h, e, jnp.asarray(0.0, J.dtype), jnp.int32(0), jnp.bool_(False))
     sigma, h, e, a, it, done = jax.lax.while_loop(more, step, init)
-    x = (sigma > 0).astype(jnp.int8)
+    return (sigma > 0).astype(jnp.int8), it, done
+
+
+def icm_parallel(J, mask, x0, key, max_iter, aux=None, nonempty: bool = False):
+    del key
+    field = None if aux is None else aux.field
+    x, it, done = parallel_descent(J, mask, x0, max_iter, nonempty, field)
     # Its fixed points are those of single flips; the polish adds the variable-depth passes.
     x, sweeps, status = polish(J, mask, x, POLISH_SWEEPS, nonempty, field)
     return x, it + sweeps, jnp.where(done, status, MAX_ITER)
