@@ -372,6 +372,7 @@ def tune(
     seed: int = 0,
     soft: Softness = Softness(),
     callback=None,
+    average: float = 0.2,
 ) -> TuneResult:
     """Adam on the surrogate's loss over random batches of ``batch`` training windows.
 
@@ -382,7 +383,9 @@ def tune(
     windows of 180 beams; a group of B beams takes batch * (180 / B)^2 (at least 2), the same
     (n x n) work per step. ``names`` default to
     :func:`tuned_names`. ``callback(step, loss, values)`` is called after each step (for
-    progress). Returns the parameters of the last step.
+    progress). Returns the parameters averaged (in the tuner's coordinates) over the last
+    ``average`` share of the steps (Polyak averaging: the batches are small and varied, so single
+    steps jitter); ``average=0`` returns the last step's.
     """
     params = params or Params()
     groups = [train] if isinstance(train, TrainWindows) else list(train)
@@ -420,7 +423,11 @@ def tune(
             history[name].append(float(v))
         if callback is not None:
             callback(k, float(loss), {name: v[-1] for name, v in history.items()})
-    final = {name: v[-1] for name, v in history.items()}
+    tail = max(1, int(round(average * steps))) if average > 0 else 1
+    final = {}
+    for name, v in history.items():
+        v = np.asarray(v[-tail:], np.float64)
+        final[name] = float(np.exp(np.mean(np.log(v)))) if TUNABLE[name] == "log" else float(np.mean(v))
     return TuneResult(params.replace(**final), np.array(losses), {k: np.array(v) for k, v in history.items()})
 
 

@@ -14,8 +14,8 @@ evaluations (``STEPS x BATCH``):
   runs with the same settings;
 * random search: configurations drawn log-uniformly in RANGES, each scored by the hard classifier's
   AA (pooled, every family) on ``EVAL_WINDOWS`` random training windows;
-* grid: the same on a grid of GRID_LEVELS values of each of GRID_NAMES, the others at the start
-  (its size x windows = budget).
+* grid: the same on a grid of the same number of values of each of GRID_NAMES (as many as the
+  budget allows at GRID_WINDOWS windows a point), the others at the start.
 
 Each result is then scored by the hard classifier on the held-back seeds HELD of every family
 (beams pooled per family; AA, SA where a family has no movers). The gradient result is written to
@@ -53,7 +53,7 @@ RANGES = {
     "field_weight": (0.01, 10.0), "smooth_weight": (0.01, 10.0), "smooth_radius_m": (0.02, 0.5),
 }
 GRID_NAMES = ("delta0_m", "init_threshold", "field_weight", "smooth_weight")  # the grid's axes (others at the start)
-GRID_LEVELS = 5
+GRID_WINDOWS = 16  # windows per grid point; the levels per axis follow from the budget (5 at the full one)
 
 
 def structure() -> Params:
@@ -97,13 +97,14 @@ def random_search(groups, start: Params, budget: int, rng) -> tuple[Params, floa
 
 
 def grid_search(groups, start: Params, budget: int, rng) -> tuple[Params, float, int]:
+    levels = max(2, int((budget / GRID_WINDOWS) ** (1.0 / len(GRID_NAMES)) + 1e-9))
     axes = []
     for name in GRID_NAMES:
         lo, hi = RANGES[name]
         if name == "init_threshold":
-            axes.append(np.linspace(lo, hi, GRID_LEVELS + 2)[1:-1])
+            axes.append(np.linspace(lo, hi, levels + 2)[1:-1])
         else:
-            axes.append(np.exp(np.linspace(math.log(lo), math.log(hi), GRID_LEVELS + 2)[1:-1]))
+            axes.append(np.exp(np.linspace(math.log(lo), math.log(hi), levels + 2)[1:-1]))
     points = list(itertools.product(*axes))
     per = max(1, budget // len(points))
     best, best_aa = start, -1.0
