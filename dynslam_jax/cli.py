@@ -637,7 +637,8 @@ def sweep_command(
     truth: list[Path] = typer.Option([], "--truth", help="True labels .npz of each log, in order (default: <stem>.truth.npz beside the log, if there)."),
     config: Optional[Path] = typer.Option(None, "--config", "-c", help="JSON or TOML file of the other parameters."),
     set_: list[str] = typer.Option([], "--set", help="Other parameter NAME=VALUE (repeatable), e.g. window=10."),
-    list_: bool = typer.Option(False, "--list", help="List the numeric parameters (default, unit) and exit."),
+    list_: bool = typer.Option(False, "--list", help="List the numeric parameters (default, unit; inert ones "
+                                                     "for --config/--set marked) and exit."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
     """Classify logs over a grid of numeric parameters in one compiled program.
@@ -660,11 +661,18 @@ def sweep_command(
     from .config import Params
     from .errors import DynslamError, InputError
     from .io import read_labels, read_log
-    from .sweep import TUNE_ONLY, numeric_parameters, parse_grid, sweep_logs, write_sweep
+    from .sweep import numeric_parameters, parse_grid, sweep_logs, write_sweep
 
     if list_:
+        try:
+            base = _params(config, {})
+            if set_:
+                base = Params.from_dict({**base.to_dict(), **_key_values(set_)}, source="--set")
+        except DynslamError as err:
+            _fail(str(err))
+        inert = base.inert()
         for name, default, unit, doc in numeric_parameters():
-            note = "  [dynslam tune only: no effect on classify]" if name in TUNE_ONLY else ""
+            note = f"  [inert: {inert[name]}]" if name in inert else ""
             typer.echo(f"{name} = {default!r} ({unit}){note}  {doc}")
         return
     if not logs or output is None or not grid:
@@ -908,6 +916,8 @@ PARAM_STAGES = (
     ("reading: how a log's readers pick and clip the data", "max_range_m"),
     ("3D point clouds", "cloud_players"),
     ("windows and association", "window"),
+    ("poses: the log's own scans correct its odometry (before the windows)", "laser_time_offset_s"),
+    ("players", "unmatched"),
     ("features", "delta0_m"),
     ("initial labels", "init"),
     ("energy terms", "pair_weight"),
@@ -942,7 +952,10 @@ def param_stages() -> list[tuple[str, list[tuple[str, Any, str, str]]]]:
 
 
 @app.command("params")
-def list_params() -> None:
+def list_params(
+    config: Optional[Path] = typer.Option(None, "--config", "-c", help="Judge what is inert for this configuration "
+                                                                        "(JSON or TOML) instead of the defaults."),
+) -> None:
     """List every parameter by stage, with its default and meaning.
 
     [recompiles] marks a parameter whose new value compiles a new program (seconds, once per
@@ -955,17 +968,30 @@ def list_params() -> None:
 
       dynslam params | grep -A1 delta0_m
 
+      dynslam params --config paper.json          (which parameters act under that configuration)
+
       dynslam classify run.log -o run.npz --delta0-m 0.05 --window 10      (set any as a flag)
     """
     typer.echo("Every parameter by stage: NAME = DEFAULT, then its meaning. Set them as classify flags "
                "(--delta0-m 0.05), in a --config JSON/TOML file, or with sweep --set NAME=VALUE.")
     typer.echo("Tags: [recompiles] a new value compiles a new program (seconds, once per value); "
                "[sweep] a number the compiled program takes as an array, so dynslam sweep varies it "
-               "without recompiling; untagged: read outside the compiled program.")
+               "without recompiling; untagged: read outside the compiled program; [inert: why] changes "
+               "nothing in this configuration (sweep and tune refuse it).")
+    from .config import Params
+    from .errors import DynslamError
+
+    try:
+        inert = _params(config, {}).inert() if config else Params().inert()
+    except DynslamError as err:
+        _fail(str(err))
+    if config:
+        typer.echo(f"(inert judged for the configuration {config})")
     for heading, rows in param_stages():
         typer.echo(f"\n{heading}")
         for name, default, tag, doc in rows:
-            typer.echo(f"  {name} = {default!r}" + (f"  [{tag}]" if tag else ""))
+            tags = ([tag] if tag else []) + ([f"inert: {inert[name]}"] if name in inert else [])
+            typer.echo(f"  {name} = {default!r}" + "".join(f"  [{t}]" for t in tags))
             typer.echo(f"      {doc}")
 
 

@@ -82,7 +82,7 @@ class Params:
     )
     # --- windows and association -----------------------------------------------------------
     window: int = _field(
-        20, "t: scans compared with each reference scan (forward; backward at the log's end)",
+        20, "t: scans compared with each reference scan (placed by window_placement)",
         static=True,
     )
     window_placement: str = _field(
@@ -395,6 +395,49 @@ class Params:
         if self.solver not in SOLVERS + BASELINES:
             raise ConfigError(f"parameter solver={self.solver!r}: expected a minimiser, one of {SOLVERS}, "
                               f"or a baseline, one of {BASELINES}")
+
+    # -- what acts -----------------------------------------------------------------------------
+    def inert(self) -> dict[str, str]:
+        """Classifier parameters that change nothing under this configuration, with the reason
+        (``dynslam params`` shows them; ``sweep`` and ``tune`` refuse to vary them). The
+        mapping and input parameters are not judged here (they act outside ``classify``)."""
+        out: dict[str, str] = {}
+
+        def mark(names, why):
+            for n in names:
+                out.setdefault(n, why)
+
+        solver = self.solver
+        uses_start = solver in ("icm", "icm_random", "icm_parallel", "mean_field", "relaxation", "threshold")
+        mark(("mf_temperature", "mf_prior"), "read only by the differentiable surrogate of dynslam tune")
+        if solver not in ("icm", "icm_random"):
+            mark(("max_sweeps",), f"only icm and icm_random count sweeps; solver {solver!r} has its own bound")
+        energy_free = solver in ("threshold", "kmeans")
+        if energy_free:
+            mark(("pair_weight", "pair_normalise", "propensity_cap", "field_weight", "field_cap", "smooth_weight",
+                  "smooth_radius_m", "smooth_per_range", "smooth_contrast", "smooth_span", "nonempty"),
+                 f"baseline {solver!r} does not minimise the energy")
+        if not uses_start:
+            mark(("init",), f"solver {solver!r} does not start from the initial labels")
+        if not uses_start and (self.field_weight == 0 or energy_free) and solver != "threshold":
+            mark(("init_threshold",), f"solver {solver!r} does not start from the threshold and the field is off")
+        if self.field_weight == 0:
+            mark(("field_cap",), "field_weight is 0")
+        if self.smooth_weight == 0:
+            mark(("smooth_radius_m", "smooth_per_range", "smooth_contrast", "smooth_span"), "smooth_weight is 0")
+        if self.pair_weight == 0:
+            mark(("pair_normalise", "propensity_cap"), "pair_weight is 0")
+            if self.static_group != "size":
+                mark(("sigma_min",), "pair_weight is 0 and the static group is not chosen by size")
+        if self.association == "nearest":
+            mark(("search_beams", "edge_max_m", "edge_per_range", "occlusion_margin_m", "align_iterations",
+                  "align_kernel_m", "min_observed", "delta_per_range", "delta_per_turn"),
+                 "association is 'nearest' (these tune the projective association)")
+        if self.align_iterations == 0:
+            mark(("align_kernel_m",), "align_iterations is 0")
+        if self.pose_refinement != "scan_to_scan":
+            mark(("pose_iterations", "pose_kernel_m"), "pose_refinement is not 'scan_to_scan'")
+        return out
 
     # -- views --------------------------------------------------------------------------------
     @classmethod

@@ -30,7 +30,7 @@ from .metrics import score
 __all__ = ["Grid", "SweepResult", "parse_grid", "grid_numeric", "numeric_parameters", "sweep_logs", "write_sweep"]
 
 #: Numeric parameters that only the differentiable classifier (``dynslam tune``) reads.
-TUNE_ONLY = ("mf_temperature", "mf_prior")
+
 
 
 class Grid(NamedTuple):
@@ -80,6 +80,10 @@ def parse_grid(specs: Sequence[str], base: Params | None = None) -> Grid:
             raise ConfigError(f"--grid {spec!r}: {name!r} {why}; numeric parameters: {', '.join(NumericParams._fields)}")
         if name in names:
             raise ConfigError(f"--grid {spec!r}: {name} is given twice")
+        inert = base.inert()
+        if name in inert:
+            raise ConfigError(f"--grid {spec!r}: {name} changes nothing in this configuration ({inert[name]}); "
+                              f"dynslam params lists what acts")
         try:
             lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
         except ValueError:

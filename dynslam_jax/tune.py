@@ -388,14 +388,18 @@ def tune(
     steps jitter); ``average=0`` returns the last step's.
     """
     params = params or Params()
-    groups = [train] if isinstance(train, TrainWindows) else list(train)
-    groups = [g for g in groups if len(g.dist)]
-    if not groups:
-        raise ConfigError("no training windows")
     names = tuple(tuned_names(params) if names is None else names)
     unknown = set(names) - set(TUNABLE)
     if unknown:
         raise ConfigError(f"cannot tune {', '.join(sorted(unknown))}; tunable: {', '.join(TUNABLE)}")
+    inert = {n: why for n, why in params.inert().items() if n in names and n not in ("mf_temperature", "mf_prior")}
+    if inert:
+        raise ConfigError("cannot tune what changes nothing in this configuration: "
+                          + "; ".join(f"{n} ({why})" for n, why in inert.items()))
+    groups = [train] if isinstance(train, TrainWindows) else list(train)
+    groups = [g for g in groups if len(g.dist)]
+    if not groups:
+        raise ConfigError("no training windows")
     theta = to_theta(params, names)
     opt = optax.adam(lr)
     state = opt.init(theta)

@@ -270,3 +270,32 @@ def test_ray_runs_one_task_per_log(fleet, tmp_path, scene):
     assert "bad.log:1:" in r.output and "2 classified" in r.output
     np.testing.assert_array_equal(read_labels(out / "a.labels.npz").labels,
                                   classify_log(scene.log, Params(window=5)).labels)
+
+
+def test_what_changes_nothing_is_named_and_refused(tmp_path):
+    """Parameters the configuration ignores: Params.inert() names them, sweep and tune refuse
+    them, dynslam params and sweep --list mark them."""
+    from typer.testing import CliRunner
+
+    from dynslam_jax.cli import app
+    from dynslam_jax.errors import ConfigError
+    from dynslam_jax.tune import tune
+
+    d = Params()
+    assert {"max_sweeps", "init", "mf_prior"} <= set(d.inert())
+    assert "init_threshold" not in d.inert()  # the field thresholds it under every solver
+    off = d.replace(field_weight=0.0)
+    assert "init_threshold" in off.inert() and "field_cap" in off.inert()
+    assert "init_threshold" not in off.replace(solver="icm").inert()
+    assert {"field_weight", "smooth_weight"} <= set(d.replace(solver="threshold").inert())
+    assert "delta_per_range" in Params.paper().inert() and "pose_kernel_m" in Params.paper().inert()
+    with pytest.raises(ConfigError, match="changes nothing"):
+        parse_grid(["field_cap=1:3:2"], off)
+    parse_grid(["field_cap=1:3:2"], d)  # acts with the field on
+    with pytest.raises(ConfigError, match="changes nothing"):
+        tune([], off, names=("field_cap",), steps=1)
+    runner = CliRunner()
+    res = runner.invoke(app, ["params"])
+    assert res.exit_code == 0 and "max_sweeps = 10  [recompiles]  [inert:" in res.output
+    res = runner.invoke(app, ["sweep", "--list", "--set", "field_weight=0"])
+    assert res.exit_code == 0 and any(l.startswith("field_cap") and "[inert:" in l for l in res.output.splitlines())
