@@ -129,6 +129,10 @@ class Params:
         "the log's pose track at stamp - offset (s, or stamp units; `dynslam poses` estimates it)",
         static=True,
     )
+    estimate_time_offset: bool = _field(
+        False, "estimate the laser-odometry time offset of the log from its scans (poses.estimate_time_offset) "
+        "and apply it, on top of laser_time_offset_s, where the turns identify one", static=True,
+    )
     pose_refinement: str = _field(
         "scan_to_scan",
         "'odometry': the log's laser poses; 'scan_to_scan': each increment between consecutive "
@@ -457,7 +461,7 @@ class Params:
         larger mean size, and the report's sequential single-flip optimiser."""
         base = dict(association="nearest", window_placement="forward", static_group="size",
                     unmatched="dynamic", delta0_m=0.05, delta_per_range=0.0, delta_per_turn=0.0, solver="icm",
-                    pose_refinement="odometry", laser_time_offset_s=0.0, evidence="mean",
+                    pose_refinement="odometry", laser_time_offset_s=0.0, estimate_time_offset=False, evidence="mean",
                     propensity_cap=float("inf"), pair_normalise=False, pair_weight=1.0, field_weight=0.0,
                     smooth_weight=0.0)
         return cls(**{**base, **changes})
