@@ -300,10 +300,13 @@ def _static_part(params: Params) -> Params:
 
 
 def _pad(batch: tuple, chunk: int) -> tuple:
+    """The batch padded (repeating its last window) to ``chunk`` windows or, if it is smaller,
+    to the next power of two (a few shapes, not one per size, and no wasted work)."""
     n = len(batch[0])
-    if n == chunk:
+    size = chunk if n == chunk else min(chunk, 1 << max(n - 1, 0).bit_length())
+    if n == size:
         return batch
-    return tuple(np.concatenate([a, np.repeat(a[-1:], chunk - n, axis=0)]) for a in batch)
+    return tuple(np.concatenate([a, np.repeat(a[-1:], size - n, axis=0)]) for a in batch)
 
 
 def hard_labels(train: TrainWindows, params: Params, *, chunk: int = 64) -> np.ndarray:

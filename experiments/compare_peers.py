@@ -33,6 +33,7 @@ experiments/figures/real_before_after.png.
 from __future__ import annotations
 
 import argparse
+import os
 import itertools
 import math
 import tempfile
@@ -49,9 +50,7 @@ from dynslam_jax.sim import SCENES, make_scene
 from dynslam_jax.viz import plot_labels
 
 ROOT = Path(__file__).resolve().parent.parent
-DATA = ROOT.parent / "shared" / "data"
-if not DATA.exists():
-    DATA = Path("/work/shared/data")
+DATA = Path(os.environ.get("DYNSLAM_DATA", ROOT.parent / "shared" / "data"))
 RESULTS = ROOT / "experiments" / "results" / "compare_peers.md"
 FIGURE = ROOT / "experiments" / "figures" / "compare_peers.png"
 REAL_FIGURE = ROOT / "experiments" / "figures" / "real_before_after.png"

@@ -24,6 +24,7 @@ Writes experiments/results/compare_solvers.md and experiments/figures/solvers.pn
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from functools import partial
 from pathlib import Path
@@ -41,9 +42,7 @@ from dynslam_jax.sim import demo_scene
 from dynslam_jax.solvers import BASELINES, REGISTRY, SOLVERS, solve_couplings
 
 ROOT = Path(__file__).resolve().parent.parent
-DATA = ROOT.parent / "shared" / "data"
-if not DATA.exists():
-    DATA = Path("/work/shared/data")
+DATA = Path(os.environ.get("DYNSLAM_DATA", ROOT.parent / "shared" / "data"))
 LOGS = ("robotdata1.log", "run_1.log")
 DELTAS_M = (0.02, 0.05, 0.10, 0.20)
 SIZES = (512, 1024, 2048, 4096)

@@ -131,6 +131,8 @@ def held_back(configs: dict[str, Params], seeds, families) -> dict:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="a smoke run: 10 steps of 8 windows, seed 1 to train, 11 to score")
+    ap.add_argument("--resume", action="store_true", help="reuse the gradient result of an earlier run "
+                                                          "(experiments/results/gradient.json) and redo the rest")
     args = ap.parse_args(argv)
     steps, train_seeds, held = (10, (1,), (11,)) if args.quick else (STEPS, TRAIN, HELD)
     batch = 8 if args.quick else BATCH
@@ -144,9 +146,19 @@ def main(argv=None) -> None:
     rng = np.random.default_rng(0)
 
     t = time.perf_counter()
-    res = tune(groups, start, names=DEFAULT_TUNED, steps=steps, batch=batch, lr=LR, seed=0,
-               callback=lambda k, loss, v: print(f"  step {k + 1} loss {loss:.4f}", flush=True)
-               if (k + 1) % max(steps // 10, 1) == 0 else None)
+    checkpoint = RESULTS / ("gradient_quick.json" if args.quick else "gradient.json")
+    if args.resume and checkpoint.exists():
+        saved = json.loads(checkpoint.read_text())
+        tuned = start.replace(**saved["values"])
+        print(f"gradient result read from {checkpoint} (--resume)", flush=True)
+    else:
+        res = tune(groups, start, names=DEFAULT_TUNED, steps=steps, batch=batch, lr=LR, seed=0,
+                   callback=lambda k, loss, v: print(f"  step {k + 1} loss {loss:.4f}", flush=True)
+                   if (k + 1) % max(steps // 10, 1) == 0 else None)
+        tuned = res.params
+        RESULTS.mkdir(parents=True, exist_ok=True)
+        checkpoint.write_text(json.dumps({"values": {n: float(getattr(tuned, n)) for n in DEFAULT_TUNED},
+                                          "losses": [float(x) for x in res.losses]}, indent=1) + "\n")
     t_grad = time.perf_counter() - t
     t = time.perf_counter()
     rand, rand_aa, n_rand = random_search(groups, start, budget, rng)
@@ -157,7 +169,7 @@ def main(argv=None) -> None:
     print(f"gradient {t_grad:.0f} s, random search ({n_rand} configs) {t_rand:.0f} s, grid ({n_grid} points) "
           f"{t_grid:.0f} s", flush=True)
 
-    configs = {"start (paper values)": start, "gradient (shipped)": res.params,
+    configs = {"start (paper values)": start, "gradient (shipped)": tuned,
                f"random search ({n_rand} x {EVAL_WINDOWS} windows)": rand,
                f"grid ({n_grid} x {max(1, budget // n_grid)} windows)": grid}
     if not args.quick:
@@ -180,7 +192,7 @@ def main(argv=None) -> None:
         lines.append(f"| {name} | " + " | ".join(cells) + f" | {np.mean(errs):.4f} |")
     lines += ["", "Tuned values (start -> gradient / random / grid):", ""]
     for n in DEFAULT_TUNED:
-        lines.append(f"- {n}: {getattr(start, n):.4g} -> {getattr(res.params, n):.4g} / {getattr(rand, n):.4g} / "
+        lines.append(f"- {n}: {getattr(start, n):.4g} -> {getattr(tuned, n):.4g} / {getattr(rand, n):.4g} / "
                      f"{getattr(grid, n):.4g}")
     lines += ["", f"Training-window AA of the searches' best: random {rand_aa:.4f}, grid {grid_aa:.4f}.",
               f"Total {time.perf_counter() - t0:.0f} s."]
@@ -189,7 +201,7 @@ def main(argv=None) -> None:
     if not args.quick:
         RESULTS.mkdir(parents=True, exist_ok=True)
         (RESULTS / "defaults.json").write_text(json.dumps(
-            {n: round(float(getattr(res.params, n)), 6) for n in DEFAULT_TUNED}, indent=2, sort_keys=True) + "\n")
+            {n: round(float(getattr(tuned, n)), 6) for n in DEFAULT_TUNED}, indent=2, sort_keys=True) + "\n")
         (RESULTS / "make_defaults.md").write_text(
             "# make_defaults\n\n`PYTHONPATH=. python experiments/make_defaults.py`\n\n" + text + "\n")
 
