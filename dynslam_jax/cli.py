@@ -728,13 +728,13 @@ def tune(
     output: Path = typer.Option(..., "--output", "-o", help="JSON config to write (for dynslam classify --config)."),
     scenes: str = typer.Option("", help="Training scene families, comma separated (default: every family of "
                                         "dynslam simulate --list)."),
-    seeds: str = typer.Option("1,2", help="Training seeds, comma separated (keep 11 and up for held-back scoring)."),
+    seeds: str = typer.Option("1,2,3", help="Training seeds, comma separated (keep 11 and up for held-back scoring)."),
     names: str = typer.Option("", help="Parameters to tune, comma separated (default: those of the start's "
                                        "association; see the README, Tuning)."),
     start: str = typer.Option("defaults", help="Numeric start: 'defaults' (the shipped defaults) or 'paper' "
                                              "(the default pipeline with the paper's values and energy)."),
-    steps: int = typer.Option(200, help="Adam steps."),
-    batch: int = typer.Option(32, help="Windows per step."),
+    steps: int = typer.Option(300, help="Adam steps."),
+    batch: int = typer.Option(32, help="Windows of 180 beams per step (fewer for larger scans)."),
     lr: float = typer.Option(0.1, help="Adam learning rate (on log-parameters)."),
     every: int = typer.Option(2, help="Use every N-th window of each training scene."),
     config: Optional[Path] = typer.Option(None, "--config", "-c", help="Starting parameters (JSON or TOML), "
@@ -746,6 +746,8 @@ def tune(
     A differentiable surrogate of the classifier -- the same features and energy, the solver
     replaced by mean-field marginals with implicit gradients -- is fitted to the true labels with
     Adam. The written config is complete: `dynslam classify --config` runs it as it was tuned.
+    With --start paper and the other options at their defaults this is the run that produced the
+    shipped defaults (experiments/make_defaults.py; about 25 minutes on 2 cores).
 
     [bold]Example[/bold]
 

@@ -1,0 +1,41 @@
+"""The shipped defaults: produced by experiments/make_defaults.py, and earning their keep."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dynslam_jax import Params, classify
+from dynslam_jax.metrics import score
+from dynslam_jax.sim import make_scene
+from dynslam_jax.tune import DEFAULT_TUNED
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_the_defaults_are_the_output_of_make_defaults():
+    shipped = json.loads((ROOT / "experiments" / "results" / "defaults.json").read_text())
+    assert set(shipped) == set(DEFAULT_TUNED)
+    d = Params()
+    for name, value in shipped.items():
+        assert getattr(d, name) == pytest.approx(value, rel=1e-6, abs=1e-9), name
+
+
+def test_dynslam_tune_runs_make_defaults_by_default():
+    """`dynslam tune --start paper` with its default options is the run make_defaults ships."""
+    import inspect
+    import sys
+
+    sys.path.insert(0, str(ROOT / "experiments"))
+    try:
+        import make_defaults
+    finally:
+        sys.path.pop(0)
+    from dynslam_jax.cli import tune
+
+    opts = {n: p.default.default for n, p in inspect.signature(tune).parameters.items()}
+    assert opts["steps"] == make_defaults.STEPS and opts["batch"] == make_defaults.BATCH
+    assert opts["lr"] == make_defaults.LR and opts["every"] == make_defaults.EVERY
+    assert [int(s) for s in opts["seeds"].split(",")] == list(make_defaults.TRAIN)
+    assert opts["scenes"] == ""  # every family
