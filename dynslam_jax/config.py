@@ -93,7 +93,7 @@ class Params:
         choices=("forward", "centered"),
     )
     gate_radius_m: float = _field(
-        1.0, "nearest neighbours farther than this are no match", static=False
+        0.54602, "nearest neighbours farther than this are no match", static=False
     )
     association: str = _field(
         "projective",
@@ -155,20 +155,20 @@ class Params:
     )
     # --- features --------------------------------------------------------------------------
     delta0_m: float = _field(
-        0.03, "delta: pose-and-range uncertainty at zero distance travelled", static=False
+        0.011046, "delta: pose-and-range uncertainty at zero distance travelled", static=False
     )
     delta_per_m: float = _field(
         0.01, "growth of delta per metre travelled between the two scans (m/m)", static=False
     )
     delta_per_turn: float = _field(
-        0.0, "growth of delta per radian turned between the two scans, per metre of the point's "
+        0.002524, "growth of delta per radian turned between the two scans, per metre of the point's "
         "range (m/(rad m)): heading error grows with the rotation", static=False
     )
     delta_per_range: float = _field(
-        0.01, "projective: growth of delta per metre of the point's range (m/m)", static=False
+        0.001761, "projective: growth of delta per metre of the point's range (m/m)", static=False
     )
     propensity_cap: float = _field(
-        3.0, "each companion's |d_i - d_j| in the propensity is clipped to this (multiples "
+        1.89672, "each companion's |d_i - d_j| in the propensity is clipped to this (multiples "
         "of delta; inf: the paper's Eq. 13), so a few outlying companions cannot make two alike "
         "players repel", static=False,
     )
@@ -192,19 +192,19 @@ class Params:
         choices=("threshold", "paper"),
     )
     init_threshold: float = _field(
-        1.0, "a player starts dynamic if its mean normalised displacement exceeds this",
+        3.708427, "a player starts dynamic if its mean normalised displacement exceeds this",
         static=False,
     )
     # --- energy (core/energy.py: E = pairwise + field + spatial coherence) -----------------
     pair_weight: float = _field(
-        1.0, "weight of the paper's pairwise term (Eq. 12: sizes and propensities)", static=False
+        0.02562, "weight of the paper's pairwise term (Eq. 12: sizes and propensities)", static=False
     )
     pair_normalise: bool = _field(
         True, "scale the pairwise couplings symmetrically so that every player's pairwise mass is "
         "the window's coupling scale (Eq. 12 makes a small, noisy player follow the majority)", static=True,
     )
     field_weight: float = _field(
-        3.0,
+        0.017411,
         "weight of the external field, each player's own evidence c_i * clip(init_threshold - "
         "mean_d_i, -field_cap, field_cap) (c_i its share of observing companions), in units of "
         "the window's coupling scale (0: the paper's energy)",
@@ -214,7 +214,7 @@ class Params:
         6.0, "the field's evidence is clipped to +-this many multiples of delta", static=False
     )
     smooth_weight: float = _field(
-        1.0,
+        0.020846,
         "weight of the spatial coherence between neighbouring players on one surface, in units of "
         "the window's coupling scale (0: none, the paper's energy)",
         static=False,

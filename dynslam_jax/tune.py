@@ -395,7 +395,10 @@ def tune(
     unknown = set(names) - set(TUNABLE)
     if unknown:
         raise ConfigError(f"cannot tune {', '.join(sorted(unknown))}; tunable: {', '.join(TUNABLE)}")
-    inert = {n: why for n, why in params.inert().items() if n in names and n not in ("mf_temperature", "mf_prior")}
+    # judged at the start the tuner actually uses (a weight at 0 starts from LOG_FLOOR, so what
+    # it switches on is not inert)
+    start = params.replace(**{n: float(v) for n, v in from_theta(to_theta(params, names)).items()})
+    inert = {n: why for n, why in start.inert().items() if n in names and n not in ("mf_temperature", "mf_prior")}
     if inert:
         raise ConfigError("cannot tune what changes nothing in this configuration: "
                           + "; ".join(f"{n} ({why})" for n, why in inert.items()))
