@@ -11,6 +11,7 @@ Public API (stable):
 * :data:`SOLVERS` -- the names ``solve(method=...)`` and ``dynslam classify --solver`` accept.
 * :data:`BASELINES` -- labellers that are not minimisers (k-means, threshold, ...), for ``solve``.
 * :class:`Params` -- every parameter, with documented defaults and units.
+* :class:`Stream` -- label scans as they arrive (``push``/``flush``), the labels of ``classify_log``.
 """
 
 from .config import DEFAULT_PARAMS, NumericParams, Params
@@ -18,6 +19,7 @@ from .errors import ConfigError, DynslamError, InputError, LogFormatError
 from .io import read_labels, read_log, write_labels, write_log, write_text_log
 from .log import CloudLog, LaserLog
 from .pipeline import Classification, classify, classify_cloud_log, classify_log
+from .online import LabelledScan, Stream
 from .solvers import BASELINES, SOLVERS, SolveResult, solve
 
 __all__ = [
@@ -28,12 +30,14 @@ __all__ = [
     "DEFAULT_PARAMS",
     "DynslamError",
     "InputError",
+    "LabelledScan",
     "LaserLog",
     "LogFormatError",
     "NumericParams",
     "Params",
     "SOLVERS",
     "SolveResult",
+    "Stream",
     "classify",
     "classify_cloud_log",
     "classify_log",

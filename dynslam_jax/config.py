@@ -88,9 +88,10 @@ class Params:
     window_placement: str = _field(
         "centered",
         "companions of scan k: 'forward', the next t scans (the paper; backward at the log's "
-        "end), or 'centered', t/2 before and t/2 after",
+        "end), 'centered', t/2 before and t/2 after, or 'past', the previous t (causal: no "
+        "waiting for later scans when streaming; forward at the log's start)",
         static=True,
-        choices=("forward", "centered"),
+        choices=("forward", "centered", "past"),
     )
     gate_radius_m: float = _field(
         1.0, "nearest neighbours farther than this are no match", static=False

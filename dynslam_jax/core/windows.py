@@ -13,8 +13,11 @@ import numpy as np
 from ..errors import InputError
 from ..log import LaserLog
 
+#: Window placements :func:`window_indices` accepts (``Params.window_placement``).
+PLACEMENTS = ("forward", "centered", "past")
+
 __all__ = [
-    "WindowBatch", "PointWindowBatch", "window_indices", "relative_poses", "path_length",
+    "PLACEMENTS", "window_back", "WindowBatch", "PointWindowBatch", "window_indices", "relative_poses", "path_length",
     "gather_windows", "gather_point_windows",
 ]
 
@@ -26,8 +29,10 @@ def window_indices(n_scans: int, window: int, placement: str = "forward") -> tup
     exist; each of the last ``t`` scans is compared with the other scans of the log's last
     ``t+1`` (a backward window). ``'centered'``: with the other scans of the block of ``t+1``
     consecutive scans centred on ``k`` (shifted to fit at the log's ends), so the window
-    looks as far back as ahead. Either way every scan is a reference exactly once and every
-    window has exactly ``t`` companions.
+    looks as far back as ahead. ``'past'`` (causal, for streaming): with ``k-t .. k-1`` when
+    those exist; each of the first ``t`` scans is compared with the other scans of the log's
+    first ``t+1`` (as 'forward' does at the log's end). Either way every scan is a reference
+    exactly once and every window has exactly ``t`` companions.
 
     Returns:
       ref: (n_scans,) int64, ``arange(n_scans)``.
@@ -40,15 +45,21 @@ def window_indices(n_scans: int, window: int, placement: str = "forward") -> tup
         raise InputError(
             f"a window of {window} scans needs at least {window + 1} scans, the log has {n_scans}"
         )
-    if placement not in ("forward", "centered"):
-        raise ValueError(f"placement must be 'forward' or 'centered', got {placement!r}")
+    if placement not in PLACEMENTS:
+        raise ValueError(f"placement must be one of {PLACEMENTS}, got {placement!r}")
     ref = np.arange(n_scans)
-    back = 0 if placement == "forward" else window // 2
+    back = window_back(window, placement)
     start = np.clip(ref - back, 0, n_scans - 1 - window)  # first scan of the t+1 block
     block = start[:, None] + np.arange(window + 1)[None, :]  # (n, t+1), contains k
     keep = block != ref[:, None]
     nbr = block[keep].reshape(n_scans, window)
     return ref, nbr
+
+
+def window_back(window: int, placement: str) -> int:
+    """Companions of scan ``k`` before it, away from the log's ends: 0 ('forward'), ``t // 2``
+    ('centered'), ``t`` ('past'). A window then needs the scans up to ``k + t - back``."""
+    return {"forward": 0, "centered": window // 2, "past": window}[placement]
 
 
 def path_length(poses: np.ndarray) -> np.ndarray:
