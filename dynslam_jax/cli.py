@@ -699,6 +699,150 @@ def map_command(
     typer.echo("wrote " + ", ".join(str(p) for p in paths))
 
 
+# ------------------------------------------------------------------------------ stream
+
+
+def _set_params(base, items: list[str]):
+    """``base`` with ``--set NAME=VALUE`` overrides, each VALUE read as its field's type."""
+    from .errors import ConfigError
+
+    changes = {}
+    for name, value in _key_values(items).items():
+        if not hasattr(base, name):
+            raise ConfigError(f"--set {name}: unknown parameter (dynslam params lists them)")
+        kind = type(getattr(base, name))
+        if kind is bool:
+            if value.lower() not in ("true", "false", "1", "0"):
+                raise ConfigError(f"--set {name}={value}: expected true or false")
+            changes[name] = value.lower() in ("true", "1")
+            continue
+        try:
+            changes[name] = kind(value)
+        except ValueError:
+            raise ConfigError(f"--set {name}={value}: expected {kind.__name__}") from None
+    return base.replace(**changes)
+
+
+def _ms(seconds) -> str:
+    import numpy as np
+
+    v = np.asarray(seconds) * 1e3
+    if not v.size:
+        return "n/a"
+    return f"mean {v.mean():.1f} ms, p99 {np.percentile(v, 99):.1f} ms, worst {v.max():.1f} ms"
+
+
+@app.command("stream")
+def stream_command(
+    log_path: Path = typer.Argument(..., metavar="IN", help="Log to replay (.log, .txt, .clf, .mcap; whatever "
+                                    "read_log reads).", show_default=False),
+    output: Path = typer.Option(..., "--output", "-o", help="The labelled MCAP (.mcap), written as the labels come."),
+    rate: float = typer.Option(1.0, "--rate", help="Replay speed: 1 the recorded rate, 2 twice as fast, 0 as fast "
+                               "as possible."),
+    map_: bool = typer.Option(False, "--map", help="Register the static beams online (numpy ICP) and publish the "
+                              "occupancy grid on /map."),
+    map_every: int = typer.Option(10, "--map-every", help="With --map: publish the grid every this many scans."),
+    serve: bool = typer.Option(False, "--serve", help="Serve the labelled scans, pose and grid to Foxglove over a "
+                               "WebSocket (needs the live extra: pip install dynslam-jax\\[live])."),
+    host: str = typer.Option("127.0.0.1", "--host", help="With --serve: the address to listen on."),
+    port: int = typer.Option(8765, "--port", help="With --serve: the port (0: any free port)."),
+    wait: float = typer.Option(0.0, "--wait", help="With --serve: wait up to this many seconds for Foxglove to "
+                               "subscribe before the replay starts."),
+    config: Optional[Path] = typer.Option(None, "--config", "-c", help="JSON or TOML file of parameters."),
+    set_: list[str] = typer.Option([], "--set", help="Parameter NAME=VALUE (repeatable; dynslam params lists them)."),
+) -> None:
+    """Replay a log at its recorded rate, label each scan online, write the labels as they come.
+
+    [bold]Examples[/bold]
+
+      dynslam stream robotdata1.log -o r1.stream.mcap                 (at the recorded rate)
+
+      dynslam stream robotdata1.log -o r1.stream.mcap --rate 0        (as fast as possible)
+
+      dynslam stream run.mcap -o run.stream.mcap --set window_placement=past   (no waiting)
+
+      dynslam stream robotdata1.log -o r1.mcap --map --serve --wait 30   (open ws://127.0.0.1:8765 in Foxglove)
+
+    Each scan is labelled as soon as its window is complete: with centred windows (the default)
+    t/2 scans after it, with [cyan]--set window_placement=past[/cyan] at once. The labels are
+    those of [cyan]dynslam classify[/cyan] with the same parameters. The MCAP holds /scan,
+    [cyan]/scan/static[/cyan], [cyan]/scan/dynamic[/cyan] (sensor_msgs/LaserScan, the other beams
+    +inf), /tf, /tf_static and with --map [cyan]/map[/cyan] (nav_msgs/OccupancyGrid); it is
+    written as the labels come, under a temporary name, and appears when the log ends.
+
+    Prints the time per scan (mean, p99, worst), the latency from a scan's arrival to its labels,
+    and whether the work kept up with the laser.
+    """
+    import math
+
+    import numpy as np
+
+    from .config import Params
+    from .errors import DynslamError
+    from .io import read_log
+    from .online import Stream
+    from .online.replay import replay
+
+    if output.suffix.lower() != ".mcap":
+        _fail(f"{output}: the stream's output is an MCAP; expected a name ending in .mcap")
+    if not (math.isfinite(rate) and rate >= 0):
+        _fail(f"--rate {rate}: expected 0 (as fast as possible) or a positive speed-up")
+    if map_every < 1:
+        _fail(f"--map-every {map_every}: expected a positive number of scans")
+    _check_output(output)
+    outputs: list = []
+    ok = False
+    try:
+        params = _set_params(Params.from_file(config) if config else Params(), set_)
+        log = read_log(log_path, max_range_m=params.max_range_m, min_range_m=params.min_range_m,
+                       scan_topic=params.scan_topic, odom_topic=params.odom_topic, odom_frame=params.odom_frame)
+        stream = Stream(params, beam_angles_rad=log.beam_angles_rad, source=str(log_path))
+        from .pipeline import check_length
+        from .online.outputs import McapOutput
+
+        check_length(log.n_scans, params.window, str(log_path))
+        mapper = None
+        if map_:
+            from .online.mapper import OnlineMapper
+
+            mapper = OnlineMapper(log.beam_angles_rad, params)
+        live = None
+        if serve:
+            from .online.live import LiveView
+
+            live = LiveView(log.beam_angles_rad, host=host, port=port)
+            outputs.append(live)
+            typer.echo(f"live view: {live.url} (Foxglove: Open connection, Foxglove WebSocket)")
+        outputs.append(McapOutput(output, log.beam_angles_rad, range_min_m=params.min_range_m,
+                                  range_max_m=params.max_range_m, params_json=params.to_json(), source=str(log_path)))
+        if live is not None and wait > 0 and not live.wait_for_client(wait):
+            typer.echo(f"no client subscribed within {wait:g} s; replaying anyway")
+        compile_s = stream.compile()  # before the laser starts, not while its scans queue up
+        pace = "as fast as possible" if rate == 0 else f"at {rate:g}x the recorded rate"
+        typer.echo(f"{log_path.name}: {log.n_scans} scans x {log.n_beams} beams {pace}; window {params.window} "
+                   f"{params.window_placement}: each scan is labelled {stream.latency_scans} scans after it arrives "
+                   f"(compiled in {compile_s:.1f} s)")
+        stats = replay(log, stream, outputs, rate=rate, mapper=mapper, map_every=map_every, stop=_check_interrupted)
+        ok = True
+    except DynslamError as err:
+        _fail(str(err))
+    finally:
+        for out in outputs:
+            out.close(ok)
+    laser_hz = 1.0 / stats.period_s if stats.period_s > 0 else math.inf
+    typer.echo(f"labelled {log.n_scans} scans in {stats.wall_s:.1f} s ({log.n_scans / stats.wall_s:.0f} scans/s), "
+               f"{stats.dynamic / max(stats.returns, 1):.1%} of returns dynamic -> {output}")
+    typer.echo(f"classification per scan: {_ms(stats.push_s)}")
+    typer.echo(f"all work per scan (labels, {'map, ' if map_ else ''}outputs): {_ms(stats.step_s)}")
+    wait_s = stream.latency_scans * stats.period_s
+    typer.echo(f"latency scan -> labels: {_ms(stats.latency_s)} (the window waits {stream.latency_scans} scans"
+               + (f", {wait_s * 1e3:.0f} ms at this rate)" if rate > 0 else ")"))
+    behind = float(np.max(stats.behind_s(), initial=0.0))
+    judged = "" if rate > 0 else " at the recorded rate"
+    typer.echo(f"kept up with the laser ({laser_hz:.1f} scans/s{judged}): {'yes' if stats.kept_up() else 'no'} "
+               f"(at most {behind * 1e3:.0f} ms behind; a scan every {stats.period_s * 1e3:.0f} ms)")
+
+
 @app.command("eval-traj")
 def eval_traj(
     truth: Path = typer.Argument(..., metavar="TRUTH.tum", help="Reference trajectory (TUM).", show_default=False),

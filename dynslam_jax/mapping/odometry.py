@@ -19,7 +19,7 @@ from ..log import LaserLog
 from . import se2
 from .icp import icp_2d, scan_normals
 
-__all__ = ["OdometryResult", "scan_points", "numpy_icp_odometry", "kiss_icp_odometry", "BACKENDS"]
+__all__ = ["OdometryResult", "IcpTracker", "scan_points", "numpy_icp_odometry", "kiss_icp_odometry", "BACKENDS"]
 
 MIN_PAIRS = 10  # fewer ICP pairs than this: keep the odometry guess for the scan
 
@@ -50,6 +50,58 @@ def _check_use(log: LaserLog, use: np.ndarray) -> np.ndarray:
     return use
 
 
+class IcpTracker:
+    """Scan-to-local-map numpy ICP, one scan at a time (what :func:`numpy_icp_odometry` runs
+    over a log, and what an online mapper runs as scans arrive).
+
+    ``add(points, odom_pose)`` takes a scan's registration points (n_beams, 2) in its laser
+    frame (NaN rows are not used; :func:`scan_points`) and its odometry pose, and returns
+    (pose, residual_m, n_points, registered). The first scan keeps its odometry pose.
+    """
+
+    def __init__(self, params: Params | None = None):
+        self.params = params or Params()
+        self.keyframes: list[tuple[np.ndarray, np.ndarray]] = []  # (points, normals), world frame
+        self.tree = self.target = self.normals = None
+        self.last_key = self.last_pose = self.last_odom = None
+
+    def _add_keyframe(self, local: np.ndarray, pose: np.ndarray) -> None:
+        nrm = scan_normals(local)
+        ok = np.isfinite(local[:, 0])
+        c, s = np.cos(pose[2]), np.sin(pose[2])
+        R = np.array([[c, -s], [s, c]])
+        self.keyframes.append((local[ok] @ R.T + pose[:2], nrm[ok] @ R.T))
+        del self.keyframes[: -self.params.icp_local_map_scans]
+        self.target = np.concatenate([kf[0] for kf in self.keyframes])
+        self.normals = np.concatenate([kf[1] for kf in self.keyframes])
+        self.tree = cKDTree(self.target) if len(self.target) else None
+        self.last_key = pose
+
+    def add(self, points: np.ndarray, odom_pose: np.ndarray) -> tuple[np.ndarray, float, int, bool]:
+        p = self.params
+        odom_pose = np.asarray(odom_pose, np.float64)
+        if self.last_pose is None:
+            self.last_pose, self.last_odom = odom_pose.copy(), odom_pose
+            self._add_keyframe(points, self.last_pose)
+            return self.last_pose, float("nan"), 0, False
+        guess = se2.compose(self.last_pose, se2.between(self.last_odom, odom_pose))
+        src = points[np.isfinite(points[:, 0])]
+        res = None
+        if self.tree is not None and len(src) >= MIN_PAIRS:
+            res = icp_2d(
+                src, self.target, guess, target_normals=self.normals, tree=self.tree, metric=p.icp_metric,
+                max_iterations=p.icp_max_iterations, max_correspondence_m=p.icp_max_correspondence_m,
+                kernel_m=p.icp_kernel_m,
+            )
+        ok = res is not None and res.n_pairs >= MIN_PAIRS and bool(np.all(np.isfinite(res.pose)))
+        pose = res.pose if ok else guess
+        self.last_pose, self.last_odom = pose, odom_pose
+        moved = se2.between(self.last_key, pose)
+        if np.hypot(moved[0], moved[1]) >= p.icp_keyframe_m or abs(moved[2]) >= p.icp_keyframe_rad:
+            self._add_keyframe(points, pose)
+        return pose, (res.rmse_m if ok else float("nan")), len(src), ok
+
+
 def numpy_icp_odometry(log: LaserLog, use: np.ndarray, params: Params | None = None) -> OdometryResult:
     """Register every scan against a local map of the last keyframes' points (numpy ICP).
 
@@ -57,7 +109,8 @@ def numpy_icp_odometry(log: LaserLog, use: np.ndarray, params: Params | None = N
     between scans k-1 and k. A scan becomes a keyframe when the laser has moved
     ``icp_keyframe_m`` or turned ``icp_keyframe_rad`` since the last keyframe; the local map
     holds the points (and normals) of the last ``icp_local_map_scans`` keyframes, so a
-    standing robot does not fill its map with copies of one scan.
+    standing robot does not fill its map with copies of one scan. (:class:`IcpTracker`, one
+    scan at a time.)
 
     Args:
       log: the scans and their odometry.
@@ -67,52 +120,14 @@ def numpy_icp_odometry(log: LaserLog, use: np.ndarray, params: Params | None = N
     p = params or Params()
     use = _check_use(log, use)
     pts = scan_points(log, use, p.map_max_range_m)
-    odom = log.laser_poses
     n = log.n_scans
     poses = np.empty((n, 3))
     residual = np.full(n, np.nan)
     n_points = np.zeros(n, np.int32)
     registered = np.zeros(n, bool)
-    poses[0] = odom[0]
-
-    keyframes: list[tuple[np.ndarray, np.ndarray]] = []  # (points, normals) in the world frame
-    tree = target = normals_map = None
-    last_key = poses[0]
-
-    def add_keyframe(k: int) -> None:
-        nonlocal tree, target, normals_map
-        local = pts[k]
-        nrm = scan_normals(local)
-        ok = np.isfinite(local[:, 0])
-        c, s = np.cos(poses[k, 2]), np.sin(poses[k, 2])
-        R = np.array([[c, -s], [s, c]])
-        keyframes.append((local[ok] @ R.T + poses[k, :2], nrm[ok] @ R.T))
-        del keyframes[: -p.icp_local_map_scans]
-        target = np.concatenate([kf[0] for kf in keyframes])
-        normals_map = np.concatenate([kf[1] for kf in keyframes])
-        tree = cKDTree(target) if len(target) else None
-
-    add_keyframe(0)
-    for k in range(1, n):
-        guess = se2.compose(poses[k - 1], se2.between(odom[k - 1], odom[k]))
-        src = pts[k][np.isfinite(pts[k][:, 0])]
-        n_points[k] = len(src)
-        if tree is not None and len(src) >= MIN_PAIRS:
-            res = icp_2d(
-                src, target, guess, target_normals=normals_map, tree=tree, metric=p.icp_metric,
-                max_iterations=p.icp_max_iterations, max_correspondence_m=p.icp_max_correspondence_m,
-                kernel_m=p.icp_kernel_m,
-            )
-            ok = res.n_pairs >= MIN_PAIRS and np.all(np.isfinite(res.pose))
-        else:
-            ok = False
-        poses[k] = res.pose if ok else guess
-        if ok:
-            residual[k], registered[k] = res.rmse_m, True
-        moved = se2.between(last_key, poses[k])
-        if np.hypot(moved[0], moved[1]) >= p.icp_keyframe_m or abs(moved[2]) >= p.icp_keyframe_rad:
-            add_keyframe(k)
-            last_key = poses[k]
+    tracker = IcpTracker(p)
+    for k in range(n):
+        poses[k], residual[k], n_points[k], registered[k] = tracker.add(pts[k], log.laser_poses[k])
     return OdometryResult(poses, residual, n_points, registered)
 
 

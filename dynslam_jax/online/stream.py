@@ -51,6 +51,13 @@ __all__ = ["Stream", "LabelledScan", "stream_log", "ALIGN_CHUNK"]
 
 #: Consecutive pairs per compiled alignment call ('scan_to_scan'; the new pair, padded).
 ALIGN_CHUNK = 16
+_KEY_BLOCK = 1024  # window keys made per call
+
+
+@jax.jit
+def _fold_in_many(key, indices):
+    """(m, 2) ``fold_in(key, i)`` for each of ``indices`` (m,) uint32."""
+    return jax.vmap(lambda i: jax.random.fold_in(key, i))(indices)
 
 
 class LabelledScan(NamedTuple):
@@ -61,6 +68,7 @@ class LabelledScan(NamedTuple):
     labels: np.ndarray  # (n_beams,) int8: 0 static, 1 dynamic, -1 no return
     ranges_m: np.ndarray  # (n_beams,) float32 as pushed
     valid: np.ndarray  # (n_beams,) bool
+    laser_pose: np.ndarray  # (3,) float64 laser pose as pushed (the odometry)
     pose: np.ndarray  # (3,) float64 laser pose the classifier used (time offset, refinement applied)
     energy: float  # energy reached in the scan's window
     iterations: int  # solver iterations
@@ -73,6 +81,7 @@ class _Prepared(NamedTuple):
     stamp: float
     ranges_m: np.ndarray
     valid: np.ndarray
+    laser_pose: np.ndarray  # (3,) as pushed
     pose: np.ndarray  # (3,) after the time offset (before refinement)
 
 
@@ -171,6 +180,7 @@ class Stream:
         self._num = params.numeric()
         self._static = pipeline.static_options(params)
         self._key = jax.random.PRNGKey(seed)
+        self._keys, self._keys_block = None, -1
         self._offset = _TimeOffset(float(params.laser_time_offset_s))
         self._refine = params.pose_refinement == "scan_to_scan"
         # the last t + 1 scans with their final poses and path lengths (a ring)
@@ -178,6 +188,7 @@ class Stream:
         self._ranges = np.zeros((r, self.n_beams), np.float32)
         self._valid = np.zeros((r, self.n_beams), bool)
         self._poses = np.zeros((r, 3))
+        self._odom = np.zeros((r, 3))
         self._cum = np.zeros(r)
         self._stamps = np.zeros(r)
         self._prev: _Prepared | None = None  # the previous scan after the time offset
@@ -203,6 +214,23 @@ class Stream:
     @property
     def labelled(self) -> int:
         return self._next
+
+    def compile(self) -> float:
+        """Compile the programs a scan needs (the window's; the alignment's with
+        'scan_to_scan') on an empty window now, so that the first scans do not wait for the
+        compiler. Returns the seconds it took."""
+        import time
+
+        t0 = time.perf_counter()
+        t, b = self.window, self.n_beams
+        empty = WindowBatch(np.zeros((1, b), np.float32), np.zeros((1, b), bool), np.zeros((1, t, b), np.float32),
+                            np.zeros((1, t, b), bool), np.zeros((1, t, 3), np.float32), np.zeros((1, t), np.float32))
+        jax.block_until_ready(pipeline.classify_windows(empty, self._angles32, self._num, self._window_key(0),
+                                                        **self._static))
+        if self._refine:
+            blank = _Prepared(0, 0.0, np.zeros(b, np.float32), np.zeros(b, bool), np.zeros(3), np.zeros(3))
+            self._align(blank, blank)
+        return time.perf_counter() - t0
 
     def push(self, ranges_m, laser_pose, stamp: float, valid=None) -> list[LabelledScan]:
         """Add one scan; return the scans that became ready (possibly none), oldest first.
@@ -239,7 +267,7 @@ class Stream:
             raise InputError(f"{where}: stamp {stamp!r} does not come after the previous one "
                              f"({self._last_stamp!r}); expected increasing stamps")
         self._last_stamp = stamp
-        scan = _Prepared(self._n_pushed, stamp, r.copy(), v.copy(), pose.copy())
+        scan = _Prepared(self._n_pushed, stamp, r.copy(), v.copy(), pose, pose.copy())
         self._n_pushed += 1
         out = []
         for s in self._offset.push(scan):  # each added scan may complete a window: label it
@@ -281,28 +309,33 @@ class Stream:
             cum = self._cum[prev_slot] + step
         self._ranges[slot], self._valid[slot] = scan.ranges_m, scan.valid
         self._poses[slot], self._cum[slot], self._stamps[slot] = pose, cum, scan.stamp
+        self._odom[slot] = scan.laser_pose
         self._prev = scan
         self._n_prepared = k + 1
 
     def _refined(self, scan: _Prepared, prev_final: np.ndarray) -> np.ndarray:
         """The final pose of ``scan``: the previous final pose composed with the aligned (or,
         where the alignment fails, the odometry) increment, as ``refine_poses`` does."""
-        prev, p = self._prev, self.params
-        odo = relative_poses(np.stack([prev.pose, scan.pose]), np.array([0]), np.array([[1]]))[:, 0]
-        f32 = np.float32
-        rep = np.zeros(ALIGN_CHUNK, np.int64)
-        res = poses._align_batch(
-            prev.ranges_m[None][rep], prev.valid[None][rep], scan.ranges_m[None][rep], scan.valid[None][rep],
-            odo[rep].astype(f32), self._angles32, f32(p.pose_kernel_m), f32(p.gate_radius_m), f32(p.edge_max_m),
-            f32(p.edge_per_range), f32(p.occlusion_margin_m), iterations=p.pose_iterations,
-            search_beams=p.search_beams)
-        aligned = np.asarray(res, np.float64)[:1]
+        aligned, odo = self._align(self._prev, scan)
         corr = aligned - odo
         corr[:, 2] = np.angle(np.exp(1j * corr[:, 2]))
         ok = (np.all(np.isfinite(aligned), axis=1) & (np.hypot(corr[:, 0], corr[:, 1]) <= poses.MAX_CORRECTION_M)
               & (np.abs(corr[:, 2]) <= poses.MAX_CORRECTION_RAD))
         inc = np.where(ok[:, None], aligned, odo)[0]
         return poses.compose(prev_final, inc)
+
+    def _align(self, prev: _Prepared, scan: _Prepared) -> tuple[np.ndarray, np.ndarray]:
+        """(1, 3) aligned and odometry increments of ``scan`` in ``prev``'s frame:
+        ``align_consecutive``'s call for one pair, padded to :data:`ALIGN_CHUNK` pairs."""
+        p, f32 = self.params, np.float32
+        odo = relative_poses(np.stack([prev.pose, scan.pose]), np.array([0]), np.array([[1]]))[:, 0]
+        rep = np.zeros(ALIGN_CHUNK, np.int64)
+        res = poses._align_batch(
+            prev.ranges_m[None][rep], prev.valid[None][rep], scan.ranges_m[None][rep], scan.valid[None][rep],
+            odo[rep].astype(f32), self._angles32, f32(p.pose_kernel_m), f32(p.gate_radius_m), f32(p.edge_max_m),
+            f32(p.edge_per_range), f32(p.occlusion_margin_m), iterations=p.pose_iterations,
+            search_beams=p.search_beams)
+        return np.asarray(res, np.float64)[:1], odo
 
     def _emit(self, final: bool) -> list[LabelledScan]:
         t, out = self.window, []
@@ -334,12 +367,21 @@ class Stream:
             ranges_nbr=self._ranges[slots_nbr][None], valid_nbr=self._valid[slots_nbr][None],
             rel_pose=rel.astype(np.float32), travelled_m=travelled.astype(np.float32),
         )
-        keys = jax.random.fold_in(self._key, k)[None]
-        labels, energy, iterations, status, players = pipeline.classify_windows(
-            batch, self._angles32, self._num, keys, **self._static)
-        return LabelledScan(k, float(self._stamps[slot]), np.asarray(labels)[0], self._ranges[slot].copy(),
-                            self._valid[slot].copy(), self._poses[slot].copy(), float(np.asarray(energy)[0]),
-                            int(np.asarray(iterations)[0]), int(np.asarray(status)[0]), int(np.asarray(players)[0]))
+        labels, energy, iterations, status, players = jax.device_get(pipeline.classify_windows(
+            batch, self._angles32, self._num, self._window_key(k), **self._static))
+        return LabelledScan(k, float(self._stamps[slot]), labels[0], self._ranges[slot].copy(),
+                            self._valid[slot].copy(), self._odom[slot].copy(), self._poses[slot].copy(),
+                            float(energy[0]), int(iterations[0]), int(status[0]), int(players[0]))
+
+    def _window_key(self, k: int) -> np.ndarray:
+        """(1, 2) the PRNG key of window ``k``: ``fold_in(PRNGKey(seed), k)``, i.e. row ``k`` of the
+        batch path's ``split(PRNGKey(seed), n)``; made :data:`_KEY_BLOCK` at a time (one call)."""
+        block, row = divmod(k, _KEY_BLOCK)
+        if self._keys_block != block:
+            first = block * _KEY_BLOCK
+            self._keys = np.asarray(_fold_in_many(self._key, jnp.arange(first, first + _KEY_BLOCK, dtype=jnp.uint32)))
+            self._keys_block = block
+        return self._keys[row:row + 1]
 
 
 def stream_log(log: LaserLog, params: Params | None = None, *, seed: int = 0) -> Iterator[LabelledScan]:
