@@ -118,9 +118,9 @@ class _TimeOffset:
         return float(np.float64(theta) + self.correction)
 
     def push(self, scan: _Prepared) -> list[_Prepared]:
-        x, y, th = (float(v) for v in scan.pose)
-        if self.offset_s == 0.0:
+        if self.offset_s == 0.0:  # apply_time_offset leaves the poses as they are (no unwrap)
             return [scan]
+        x, y, th = (float(v) for v in scan.pose)
         self.track.append((scan.stamp, x, y, self._unwrap(th)))
         self.pending.append(scan)
         return self._resolve(final=False)
