@@ -328,8 +328,7 @@ def test_live_view_serves_labelled_scans_to_a_foxglove_client(scene):
             subs = {i: t for i, t in enumerate(("/scan/static", "/scan/dynamic", "/pose"), start=1)}
             conn.send(json.dumps({"op": "subscribe", "subscriptions": [
                 {"id": i, "channelId": channels[t]["id"]} for i, t in subs.items()]}))
-            assert live.wait_for_client(10)
-            time.sleep(0.2)  # the three subscriptions land together
+            assert live.wait_for_client(10, subscriptions=3)
             for s in out[:3]:
                 live.scan(s, s.pose)
             got = []

@@ -64,11 +64,18 @@ class LiveView:
         self.start_angle, self.end_angle = float(angles[0]), float(angles[-1])
         self.odom_frame, self.laser_frame = odom_frame, laser_frame
         self.context = fg.Context()
-        self._subscribed = threading.Event()
+        self._subscribed = threading.Condition()
+        self._subscriptions: set[tuple[int, int]] = set()  # (client id, channel id)
 
         class Subscriptions(fg.ServerListener):
             def on_subscribe(inner, client, channel) -> None:  # noqa: N805 (the listener's self)
-                self._subscribed.set()
+                with self._subscribed:
+                    self._subscriptions.add((client.id, channel.id))
+                    self._subscribed.notify_all()
+
+            def on_unsubscribe(inner, client, channel) -> None:  # noqa: N805
+                with self._subscribed:
+                    self._subscriptions.discard((client.id, channel.id))
 
         self._listener = Subscriptions()
         try:
@@ -92,10 +99,11 @@ class LiveView:
     def url(self) -> str:
         return f"ws://{self.host}:{self.port}"
 
-    def wait_for_client(self, timeout_s: float) -> bool:
-        """Wait up to ``timeout_s`` for a client to subscribe to a channel (live messages are
-        not kept for clients that come later); True if one did."""
-        return self._subscribed.wait(timeout_s)
+    def wait_for_client(self, timeout_s: float, subscriptions: int = 1) -> bool:
+        """Wait up to ``timeout_s`` until clients hold ``subscriptions`` subscriptions to
+        channels (live messages are not kept for clients that come later); True if they do."""
+        with self._subscribed:
+            return self._subscribed.wait_for(lambda: len(self._subscriptions) >= subscriptions, timeout_s)
 
     def _time(self, stamp: float):
         ns = _ns(stamp)
