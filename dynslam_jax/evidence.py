@@ -164,6 +164,8 @@ class EvidenceScores(NamedTuple):
     dynamic_confirmed: float  # near beams labelled dynamic that are pseudo-dynamic / near beams labelled dynamic
     dynamic_share: float  # valid beams labelled dynamic / valid beams
     turn_bias: float  # dynamic share in the fastest-turning tenth of the scans / in the rest
+    turn_bias_static: float  # the same for pseudo-static beams labelled dynamic (errors while turning)
+    turn_bias_log: float  # the same for the pseudo-dynamic beams (how much more the log moves while turning)
     isolated_share: float  # dynamic beams with no dynamic neighbour beam / dynamic beams
     median_range_dynamic_m: float
     median_range_static_m: float
@@ -204,8 +206,21 @@ def isolated_share(labels: np.ndarray) -> float:
     return float(iso.sum() / dyn.sum()) if dyn.any() else float("nan")
 
 
+def _fast_over_rest(log: LaserLog, hit: np.ndarray, among: np.ndarray, share: float = 0.1) -> float:
+    """(share of ``among`` that is ``hit`` in the fastest-turning scans) / (... in the rest)."""
+    rate = turn_rates(log)
+    fast = rate >= np.quantile(rate, 1.0 - share)
+    a = (hit & among)[fast].sum() / max(among[fast].sum(), 1)
+    b = (hit & among)[~fast].sum() / max(among[~fast].sum(), 1)
+    return float(a / b) if b > 0 else float("nan")
+
+
 def evidence_scores(log: LaserLog, labels: np.ndarray, ev: Evidence) -> EvidenceScores:
-    """Scores of ``labels`` (n_scans, n_beams) against the pseudo-labels ``ev`` of the same log."""
+    """Scores of ``labels`` (n_scans, n_beams) against the pseudo-labels ``ev`` of the same log.
+
+    Besides the turn bias of the labels, two that tell errors from movers: the turn bias of
+    the *errors* (pseudo-static beams labelled dynamic) and of the log itself (its pseudo-dynamic
+    beams among the near ones): a robot may really meet more people while it turns."""
     near = ev.near
     dyn = labels == 1
     pd, ps = ev.labels == 1, ev.labels == 0
@@ -218,7 +233,8 @@ def evidence_scores(log: LaserLog, labels: np.ndarray, ev: Evidence) -> Evidence
         pseudo_sa=sa, pseudo_da=da, pseudo_aa=float(np.sqrt(sa * da)),
         dynamic_confirmed=float(pd[dn].mean()) if dn.any() else float("nan"),
         dynamic_share=float(dyn.sum() / max(log.valid.sum(), 1)),
-        turn_bias=turn_bias(log, labels), isolated_share=isolated_share(labels),
+        turn_bias=turn_bias(log, labels), turn_bias_static=_fast_over_rest(log, dyn, ps),
+        turn_bias_log=_fast_over_rest(log, pd, near), isolated_share=isolated_share(labels),
         median_range_dynamic_m=float(np.median(r[dyn])) if dyn.any() else float("nan"),
         median_range_static_m=float(np.median(r[stat])) if stat.any() else float("nan"),
         n_pseudo_dynamic=int(pd.sum()), n_pseudo_static=int(ps.sum()), n_dynamic_near=int(dn.sum()),

@@ -11,7 +11,9 @@ again -> pseudo-static), then for each configuration: the share of returns label
 pseudo-AA (sqrt of the shares of pseudo-static beams labelled static and of pseudo-dynamic
 beams labelled dynamic), the share of near beams labelled dynamic that are pseudo-dynamic
 ("confirmed"), the turn bias (dynamic share in the tenth of the scans that turn fastest / in the
-rest), the share of dynamic beams with no dynamic neighbour beam, and median ranges.
+rest), the turn bias of the errors (the same for pseudo-static beams labelled dynamic) beside
+the log's own (its pseudo-dynamic beams), the share of dynamic beams with no dynamic neighbour
+beam, and median ranges.
 
 Trust check (simulated scenes, truth known): the pseudo-labels' precision (pseudo-dynamic beams
 truly dynamic, pseudo-static truly static) and coverage, with the true poses and with the same
@@ -142,8 +144,9 @@ def main(argv=None) -> None:
     lines = [f"Pseudo-labels: endpoints within {settings.near_m:g} m; cells of {settings.cell_m:g} m; other scans "
              f"{settings.min_gap_s:g}-{settings.max_gap_s:g} s (stamp units) away; poses from ICP over every return.", "",
              "| log | configuration | dynamic share | pseudo-AA | pseudo SA / DA | confirmed (near dynamic that is "
-             "pseudo-dynamic) | turn bias | isolated dynamic | median range dynamic / static [m] |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "pseudo-dynamic) | turn bias | turn bias of the errors | isolated dynamic | median range dynamic / "
+             "static [m] |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for path in logs:
         log = read_log(path)
         poses = icp_poses(log)
@@ -154,13 +157,16 @@ def main(argv=None) -> None:
             s = evidence_scores(log, labels, ev)
             lines.append(f"| {path.name} | {cname} | {s.dynamic_share:.2%} | {fmt(s.pseudo_aa)} | {fmt(s.pseudo_sa)} / "
                          f"{fmt(s.pseudo_da)} | {fmt(s.dynamic_confirmed)} ({s.n_dynamic_near} beams) | "
-                         f"{fmt(s.turn_bias, 2)} | {fmt(s.isolated_share, 2)} | {fmt(s.median_range_dynamic_m, 1)} / "
+                         f"{fmt(s.turn_bias, 2)} | {fmt(s.turn_bias_static, 2)} | {fmt(s.isolated_share, 2)} | "
+                         f"{fmt(s.median_range_dynamic_m, 1)} / "
                          f"{fmt(s.median_range_static_m, 1)} |")
             if cname == "defaults":
                 stretches = busiest(labels, ev.near)
                 picture(path.stem, log, poses, labels, ev, stretches, FIGURES / f"real_{path.stem}.png")
+        log_bias = evidence_scores(log, labels, ev).turn_bias_log
         lines.append(f"| {path.name} | (pseudo-labels) | {n_pd} pseudo-dynamic, {int((ev.labels == 0).sum())} "
-                     f"pseudo-static of {n_near} near beams | | | | | | |")
+                     f"pseudo-static of {n_near} near beams; the log's own turn bias (pseudo-dynamic) "
+                     f"{fmt(log_bias, 2)} | | | | | | | |")
         print(f"{path.name}: done ({time.perf_counter() - t0:.0f} s)", flush=True)
     if not args.no_trust:
         movers = [f for f in SCENES if not f.endswith("_static") and f != "corridor"]

@@ -39,3 +39,14 @@ def test_dynslam_tune_runs_make_defaults_by_default():
     assert opts["lr"] == make_defaults.LR and opts["every"] == make_defaults.EVERY
     assert [int(s) for s in opts["seeds"].split(",")] == list(make_defaults.TRAIN)
     assert opts["scenes"] == ""  # every family
+
+
+@pytest.mark.parametrize("family,seed,n_scans", [("turning", 21, 80), ("crowd", 21, 60)])
+def test_the_energy_beats_its_own_start_with_the_defaults(family, seed, n_scans):
+    """Seeds the defaults were not chosen on: minimising the energy must do clearly better than
+    the threshold start it begins from (replacing the solver by the start fails this test)."""
+    sc = make_scene(family, seed, n_scans=n_scans)
+    defaults = score(sc.truth, classify(sc.log))
+    start = score(sc.truth, classify(sc.log, solver="threshold"))
+    assert defaults.aa >= 0.99, defaults
+    assert defaults.aa >= start.aa + 0.004, (defaults.aa, start.aa)
