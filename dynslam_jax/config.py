@@ -461,7 +461,8 @@ class Params:
         alone: sizes and uncapped propensities, no field, no coherence), the static group of
         larger mean size, and the report's sequential single-flip optimiser."""
         base = dict(association="nearest", window_placement="forward", static_group="size",
-                    unmatched="dynamic", delta0_m=0.05, delta_per_range=0.0, delta_per_turn=0.0, solver="icm",
+                    unmatched="dynamic", gate_radius_m=1.0, delta0_m=0.05, delta_per_m=0.01, delta_per_range=0.0,
+                    delta_per_turn=0.0, sigma_min=1e-3, init="threshold", init_threshold=1.0, solver="icm",
                     pose_refinement="odometry", laser_time_offset_s=0.0, estimate_time_offset=False, evidence="mean",
                     propensity_cap=float("inf"), pair_normalise=False, pair_weight=1.0, field_weight=0.0,
                     smooth_weight=0.0)

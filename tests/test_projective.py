@@ -97,6 +97,10 @@ def test_defaults_reach_aa_09_on_a_small_generated_scene():
 def test_paper_preset_differs_from_defaults():
     p = Params.paper()
     assert (p.association, p.window_placement, p.static_group, p.unmatched) == ("nearest", "forward", "size", "dynamic")
+    # the paper's numbers are pinned, whatever the defaults are tuned to
+    assert (p.gate_radius_m, p.delta0_m, p.delta_per_m, p.sigma_min, p.init_threshold) == (1.0, 0.05, 0.01, 1e-3, 1.0)
+    assert (p.field_weight, p.smooth_weight, p.pair_weight, p.pair_normalise) == (0.0, 0.0, 1.0, False)
+    assert p.propensity_cap == float("inf") and p.pose_refinement == "odometry" and p.evidence == "mean"
     assert Params().association == "projective"
 
 
