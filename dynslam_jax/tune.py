@@ -351,7 +351,8 @@ def loss_surface(train: TrainWindows, params: Params, names: tuple[str, str], va
             raise ConfigError(f"parameter {name}: values must be > 0")
         grid[name] = jnp.asarray(np.log(v) if TUNABLE[name] == "log" else v, jnp.float32)
     batch = tuple(jnp.asarray(x) for x in train)
-    losses = jax.jit(lambda g: jax.lax.map(lambda th: batch_loss(th, batch, params, soft), g))(grid)
+    # the batch is an argument, not a constant of the program (XLA would fold its sorts)
+    losses = jax.jit(lambda g, b: jax.lax.map(lambda th: batch_loss(th, b, params, soft), g))(grid, batch)
     return np.asarray(losses).reshape(a.shape)
 
 
