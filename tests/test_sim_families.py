@@ -12,7 +12,7 @@ from dynslam_jax.errors import ConfigError
 from dynslam_jax.io import read_labels, read_log
 from dynslam_jax.io.text import beam_angles
 from dynslam_jax.sim import (
-    Mover, OdometryNoise, Sensor, Trajectory, World, drive, log_suffix, make_scene, sensor_angles, simulate,
+    Mover, OdometryNoise, Sensor, World, drive, log_suffix, make_scene, sensor_angles, simulate,
     write_scene,
 )
 from dynslam_jax.sim.building import (
