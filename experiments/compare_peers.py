@@ -56,7 +56,16 @@ FIGURE = ROOT / "experiments" / "figures" / "compare_peers.png"
 REAL_FIGURE = ROOT / "experiments" / "figures" / "real_before_after.png"
 HELD_BACK = (11, 12, 13)
 TUNE_SCENE = ("office", 1)  # a training seed: DUFOMap's settings are chosen here only
-NO_MOVERS = "corridor"
+
+
+def static_family(truth_parts) -> bool:
+    """A family without movers (scored by SA)."""
+    return not any((t == 1).any() for t in truth_parts)
+
+
+def headline(sc) -> float:
+    """AA, or SA where there is nothing dynamic to find."""
+    return sc.sa if math.isnan(sc.aa) else sc.aa
 
 
 TRAIN = (1, 2, 3)  # the seeds the defaults and the best single threshold were chosen on
@@ -221,25 +230,29 @@ def main(argv=None) -> None:
     for fam in families:
         for seed in seeds:
             scene = make_scene(fam, seed)
-            truths[fam].append(scene.truth)
+            truths[fam].append(scene.truth.ravel())  # scenes of one family may differ in beams
             n_scenes += 1
             for name, m in methods:
                 t0 = time.perf_counter()
                 labels = run(m, scene.log)
                 seconds[name] += time.perf_counter() - t0
-                preds[name][fam].append(labels)
+                preds[name][fam].append(labels.ravel())
         print(f"{fam}: done ({time.perf_counter() - t_start:.0f} s)", flush=True)
 
     scores = {name: {f: score(np.concatenate(truths[f]), np.concatenate(preds[name][f])) for f in families}
               for name, _ in methods}
 
+    static = {f for f in families if static_family(truths[f])}
     lines = [f"Held-back seeds {', '.join(map(str, seeds))} of every family, odometry poses; beams pooled per family.",
-             "", "AA per family (corridor has no movers: SA); time per 120-scan scene.", ""]
-    header = "| method | " + " | ".join(f"{f} (SA)" if f == NO_MOVERS else f for f in families) + " | s / scene |"
-    lines += [header, "|" + "---|" * (len(families) + 2)]
+             "", "AA per family (SA for the families without movers); the mean error 1 - AA over the families with "
+             "movers; seconds per scene (120-150 scans).", ""]
+    header = ("| method | " + " | ".join(f"{f} (SA)" if f in static else f for f in families)
+              + " | mean error, movers | s / scene |")
+    lines += [header, "|" + "---|" * (len(families) + 3)]
     for name, _ in methods:
-        cells = [fmt(scores[name][f].sa if f == NO_MOVERS else scores[name][f].aa) for f in families]
-        lines.append(f"| {name.strip()} | " + " | ".join(cells) + f" | {seconds[name] / n_scenes:.2f} |")
+        cells = [fmt(headline(scores[name][f])) for f in families]
+        err = np.mean([1 - scores[name][f].aa for f in families if f not in static])
+        lines.append(f"| {name.strip()} | " + " | ".join(cells) + f" | {err:.4f} | {seconds[name] / n_scenes:.2f} |")
     lines += ["", "SA / DA / F1 per family.", ""]
     lines += ["| method | " + " | ".join(families) + " |", "|" + "---|" * (len(families) + 1)]
     for name, _ in methods:
@@ -264,7 +277,7 @@ def main(argv=None) -> None:
         lines += ["", f"Picture: robotdata1.log scans {stretch.start}-{stretch.stop - 1} "
                   f"({REAL_FIGURE.relative_to(ROOT)})."]
 
-    figure(families, methods, scores)
+    figure(families, methods, scores, static)
     lines += ["", f"Total run time {time.perf_counter() - t_start:.0f} s."]
     text = "\n".join(lines)
     print(text)
@@ -305,26 +318,31 @@ def real_before_after(log, paper: np.ndarray, defaults: np.ndarray) -> slice:
     return stretch
 
 
-def figure(families, methods, scores) -> None:
+FIGURE_ROWS = ("dynslam-jax defaults", "threshold start alone", "best single threshold", "paper's pairwise term alone",
+               "paper-faithful", "DUFOMap", "naive")
+
+
+def figure(families, methods, scores, static) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(14, 5))
+    methods = [(n, m) for n, m in methods if n.strip().startswith(FIGURE_ROWS)]
+    fig, ax = plt.subplots(figsize=(15, 5))
     width = 0.8 / len(methods)
     x = np.arange(len(families))
     cmap = plt.get_cmap("tab20")
     for i, (name, _) in enumerate(methods):
-        vals = [scores[name][f].sa if f == NO_MOVERS else scores[name][f].aa for f in families]
+        vals = [headline(scores[name][f]) for f in families]
         vals = [0.0 if math.isnan(v) else v for v in vals]
         ax.bar(x - 0.4 + (i + 0.5) * width, vals, width, label=name.strip(), color=cmap(i))
     ax.axhline(0.95, color="k", lw=0.8, ls="--")
-    ax.set_xticks(x, [f"{f} (SA)" if f == NO_MOVERS else f for f in families])
+    ax.set_xticks(x, [f"{f} (SA)" if f in static else f for f in families], rotation=20)
     ax.set_ylabel("AA (corridor: SA)")
     ax.set_ylim(0, 1.02)
     ax.set_title("Per-beam accuracy on held-back scenes, odometry poses")
-    ax.legend(fontsize=7, ncol=2, loc="lower left")
+    ax.legend(fontsize=7, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.12), frameon=False)
     fig.tight_layout()
     FIGURE.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(FIGURE, dpi=110)
