@@ -130,9 +130,9 @@ class Params:
         "the log's pose track at stamp - offset (s, or stamp units; `dynslam poses` estimates it)",
         static=True,
     )
-    estimate_time_offset: bool = _field(
-        False, "estimate the laser-odometry time offset of the log from its scans (poses.estimate_time_offset) "
-        "and apply it, on top of laser_time_offset_s, where the turns identify one", static=True,
+    find_time_offset: bool = _field(
+        False, "estimate the laser-odometry time offset of the log from its scans and apply it, on top of "
+        "laser_time_offset_s, where the turns identify one (see dynslam_jax.poses)", static=True,
     )
     pose_refinement: str = _field(
         "scan_to_scan",
@@ -463,7 +463,7 @@ class Params:
         base = dict(association="nearest", window_placement="forward", static_group="size",
                     unmatched="dynamic", gate_radius_m=1.0, delta0_m=0.05, delta_per_m=0.01, delta_per_range=0.0,
                     delta_per_turn=0.0, sigma_min=1e-3, init="threshold", init_threshold=1.0, solver="icm",
-                    pose_refinement="odometry", laser_time_offset_s=0.0, estimate_time_offset=False, evidence="mean",
+                    pose_refinement="odometry", laser_time_offset_s=0.0, find_time_offset=False, evidence="mean",
                     propensity_cap=float("inf"), pair_normalise=False, pair_weight=1.0, field_weight=0.0,
                     smooth_weight=0.0)
         return cls(**{**base, **changes})

@@ -205,10 +205,10 @@ def apply_time_offset(log: LaserLog, offset_s: float) -> LaserLog:
 
 def prepare_log(log: LaserLog, params) -> LaserLog:
     """The log with the poses the classifier should use: ``laser_time_offset_s`` applied (and the
-    offset :func:`estimate_time_offset` finds, with ``estimate_time_offset``), then
+    offset :func:`estimate_time_offset` finds, with ``find_time_offset``), then
     ``pose_refinement`` ('odometry': as they are; 'scan_to_scan': :func:`refine_poses`)."""
     log = apply_time_offset(log, float(params.laser_time_offset_s))
-    if params.estimate_time_offset:
+    if params.find_time_offset:
         found = estimate_time_offset(log, params)
         if found.found:
             log = apply_time_offset(log, found.offset_s)

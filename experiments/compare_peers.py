@@ -111,7 +111,7 @@ def configurations(threshold: float | None = None) -> list[tuple[str, Params]]:
         ("  field + coherence, no pairwise term", d.replace(pair_weight=0.0)),
         ("  all three, pairwise not normalised", d.replace(pair_normalise=False)),
         ("defaults with the log's odometry poses", d.replace(pose_refinement="odometry")),
-        ("defaults + the estimated time offset", d.replace(estimate_time_offset=True)),
+        ("defaults + the estimated time offset", d.replace(find_time_offset=True)),
         ("defaults without delta growing with the turn", d.replace(delta_per_turn=0.0)),
         ("defaults with the mean as evidence", d.replace(evidence="mean")),
         ("defaults with in-window alignment (align_iterations=2)", d.replace(align_iterations=2)),

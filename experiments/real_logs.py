@@ -52,9 +52,9 @@ def configurations() -> list[tuple[str, Params]]:
     return [
         ("defaults", d),
         ("defaults, odometry poses (no scan-to-scan)", d.replace(pose_refinement="odometry")),
-        ("defaults + estimated time offset", d.replace(estimate_time_offset=True)),
+        ("defaults + estimated time offset", d.replace(find_time_offset=True)),
         ("defaults, odometry poses + estimated time offset", d.replace(pose_refinement="odometry",
-                                                                      estimate_time_offset=True)),
+                                                                      find_time_offset=True)),
         ("threshold start alone", d.replace(solver="threshold")),
         ("paper-faithful", Params.paper()),
     ]
