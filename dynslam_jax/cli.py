@@ -179,15 +179,22 @@ def _pipeline_callbacks(bar: _Phases, task: int):
 
 def _classify_impl(logs: list[Path], output: Path, config: Optional[Path], quiet: bool, jobs: Optional[int] = None,
                    ray: bool = False, ray_address: Optional[str] = None, force: bool = False,
-                   plot: Optional[Path] = None, plot_scans: str = "", **flags: Any) -> None:
+                   plot: Optional[Path] = None, plot_scans: str = "", preset: str = "defaults", **flags: Any) -> None:
     from .batch import expand_logs
+    from .config import PRESETS
     from .errors import DynslamError
 
+    if preset not in PRESETS:
+        _fail(f"--preset {preset!r}: expected one of {', '.join(PRESETS)}")
+    if preset != "defaults" and config:
+        _fail("--preset and --config: give one of them (a config file holds every parameter it sets)")
     try:
-        params = _params(config, flags)
+        params = _params(config, flags, default=PRESETS[preset]())
         paths, many = expand_logs(logs)
     except DynslamError as err:
         _fail(str(err))
+    if params.unreachable():
+        _fail(params.unreachable())
     _check_plot(plot, plot_scans, several=len(paths) > 1 or many)
     if len(paths) > 1 or many:
         if output.exists() and not output.is_dir():
@@ -339,6 +346,10 @@ def _classify_signature() -> inspect.Signature:
                           default=typer.Option(..., "--output", "-o", help="Labels .npz or labelled .mcap (one log), or a directory of .npz (several).")),
         inspect.Parameter("config", inspect.Parameter.KEYWORD_ONLY, annotation=Optional[Path],
                           default=typer.Option(None, "--config", "-c", help="JSON or TOML file of parameters; flags override it.")),
+        inspect.Parameter("preset", inspect.Parameter.KEYWORD_ONLY, annotation=str,
+                          default=typer.Option("defaults", "--preset", help="Starting values: 'defaults' (tuned on "
+                                               "2D scans), 'clouds' (3D point clouds: Params.clouds()) or 'paper' "
+                                               "(Params.paper()); flags override them.")),
         inspect.Parameter("quiet", inspect.Parameter.KEYWORD_ONLY, annotation=bool,
                           default=typer.Option(False, "--quiet", "-q", help="No progress bar.")),
         inspect.Parameter("plot", inspect.Parameter.KEYWORD_ONLY, annotation=Optional[Path],
@@ -403,7 +414,7 @@ def classify(**kwargs: Any) -> None:
 
       dynslam classify run.mcap -o run.labelled.mcap --scan-topic /scan
 
-      dynslam classify lidar.mcap -o lidar.labels.npz --cloud-players 2048 --delta0-m 0.2
+      dynslam classify lidar.mcap -o lidar.labels.npz --preset clouds --cloud-players 2048
 
     An .mcap output is a copy of the input plus [cyan]/scan/static[/cyan] and
     [cyan]/scan/dynamic[/cyan] (LaserScan, the other beams +inf), or for point clouds
@@ -418,7 +429,7 @@ def classify(**kwargs: Any) -> None:
     with the same parameters are skipped (--force redoes them); a summary table ends the run.
     """
     logs, output, config, quiet = (kwargs.pop(k) for k in ("logs", "output", "config", "quiet"))
-    run = {k: kwargs.pop(k) for k in ("jobs", "ray", "ray_address", "force", "plot", "plot_scans")}
+    run = {k: kwargs.pop(k) for k in ("jobs", "ray", "ray_address", "force", "plot", "plot_scans", "preset")}
     _classify_impl(logs, output, config, quiet, **run, **kwargs)
 
 

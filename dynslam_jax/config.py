@@ -468,6 +468,26 @@ class Params:
                     smooth_weight=0.0)
         return cls(**{**base, **changes})
 
+    def unreachable(self) -> str | None:
+        """Why no player can start dynamic, or None. d = min(dist, gate) / delta <= gate /
+        delta0, so a start threshold at or above gate / delta0 starts every player static
+        whatever moves (classify refuses it; a sweep may cross such points)."""
+        if self.init == "threshold" and self.gate_radius_m / self.delta0_m <= self.init_threshold:
+            return (f"parameters gate_radius_m={self.gate_radius_m!r} / delta0_m={self.delta0_m!r} = "
+                    f"{self.gate_radius_m / self.delta0_m:.3g} <= init_threshold={self.init_threshold!r}: no "
+                    f"displacement can reach the threshold; raise gate_radius_m or lower delta0_m or init_threshold")
+        return None
+
+    @classmethod
+    def clouds(cls, **changes: Any) -> "Params":
+        """The defaults for voxel-downsampled 3D point clouds. The shipped defaults were tuned
+        on 2D scans, whose endpoints match their companions to about a centimetre; a cloud
+        downsampled to ``cloud_players`` points matches to a fraction of its voxel (tens of
+        centimetres), and a car or a walker moves farther than 0.55 m across a window. So:
+        delta0 = 10 cm, gate 1 m and a start threshold of 2 (chosen on box_scene_3d seeds
+        0-2 of experiments/clouds_preset.py; held back: seeds 3-4)."""
+        return cls(**{**dict(delta0_m=0.1, gate_radius_m=1.0, init_threshold=2.0), **changes})
+
     def numeric(self) -> "NumericParams":
         """The numeric parameters as float32 arrays, for the compiled program."""
         return NumericParams(
@@ -603,3 +623,7 @@ NUMERIC_UNITS = {
 }
 
 DEFAULT_PARAMS = Params()
+
+
+# Named starting points of a configuration (classify --preset): each a function of overrides.
+PRESETS: dict[str, Any] = {"defaults": Params, "clouds": Params.clouds, "paper": Params.paper}

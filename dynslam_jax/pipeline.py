@@ -277,8 +277,10 @@ def _plan(n_scans: int, n_players: int, params: Params, source: str):
     return ref, nbr, mesh, devices, chunk
 
 
-def _check_log(log: LaserLog, params: Params) -> None:
+def _check_log(log: LaserLog, params: Params, *, sweep: bool = False) -> None:
     _check_solver(params, log.n_beams)
+    if not sweep and params.unreachable():
+        raise ConfigError(params.unreachable())
     if params.association == "projective":
         steps = np.diff(log.beam_angles_rad)
         if len(steps) and (np.any(steps <= 0) or np.ptp(steps) > 1e-6):
@@ -366,14 +368,16 @@ def classify_log_sweep(
     """Classify ``log`` once for each of G numeric parameter sets, in one compiled program.
 
     ``num`` holds (G,) arrays (e.g. from :func:`dynslam_jax.sweep.grid_numeric`); the static
-    options come from ``params``. Grid point g gives exactly what
+    options come from ``params``. Grid point g gives what
     ``classify_log(log, params.replace(<num[g]>))`` gives: the same windows, keys and
-    per-window functions, vmapped over the parameter sets. The batch is (grid points x
-    windows): :func:`chunk_for` picks the windows, :func:`grid_chunk_for` how many parameter
-    sets go with them within ``chunk_memory_mb``, and the windows of a batch are split across
-    the local devices. The output holds G x n_scans x n_beams int8 labels.
+    per-window functions, vmapped over the parameter sets, up to rounding (the batched
+    program may sum in another order, which in a rare window leads a greedy solver to another
+    local minimum). The batch is (grid points x windows): :func:`chunk_for` picks the windows,
+    :func:`grid_chunk_for` how many parameter sets go with them within ``chunk_memory_mb``, and
+    the windows of a batch are split across the local devices. The output holds G x n_scans x
+    n_beams int8 labels.
     """
-    _check_log(log, params)
+    _check_log(log, params, sweep=True)
     fields = [np.atleast_1d(np.asarray(f, np.float32)) for f in num]
     n_grid = len(fields[0])
     if n_grid == 0 or any(f.shape != (n_grid,) for f in fields):
@@ -428,6 +432,8 @@ def classify_cloud_log(
     """
     params = params or Params()
     _check_solver(params, log.n_players)
+    if params.unreachable():
+        raise ConfigError(params.unreachable())
     ref, nbr, mesh, _, chunk = _plan(log.n_scans, log.n_players, params, log.source)
     num, static = params.numeric(), static_options(params)
 

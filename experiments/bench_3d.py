@@ -41,7 +41,7 @@ def run_one(players: int, scans: int, window: int, memory_mb: int) -> dict:
     scene = box_scene_3d(n_scans=scans, sensor_speed_mps=1.0, azimuths=1024)
     pts, valid = zip(*(scan_points(c, players, 4, seed=k) for k, c in enumerate(scene.clouds)))
     log = CloudLog(np.stack(pts), np.stack(valid), scene.poses, scene.stamps, players, "true")
-    params = Params(window=window, delta0_m=0.2, chunk_memory_mb=memory_mb)
+    params = Params.clouds(window=window, chunk_memory_mb=memory_mb)
     static = static_options(params)
     ref, nbr = window_indices(log.n_scans, window)
     num = params.numeric()

@@ -126,7 +126,7 @@ def orient(x, mask, score):
 
 def projective_reference(ranges_ref, valid_ref, ranges_nbr, valid_nbr, rel_pose, travelled_m, angles, *,
                          search_beams, gate, delta0, delta_per_m, delta_per_range, edge_max, edge_per_range,
-                         occlusion_margin, sigma_min, min_observed):
+                         occlusion_margin, sigma_min, min_observed, delta_per_turn=0.0, propensity_cap=np.inf):
     """Features of one window by the default (projective) association, as the README states it
     ("How a log is classified", steps 3 and 4), one point and one companion at a time.
 
@@ -187,7 +187,9 @@ def projective_reference(ranges_ref, valid_ref, ranges_nbr, valid_nbr, rel_pose,
     count = seen.sum(axis=0)
     player = np.asarray(valid_ref, bool) & (count >= min_observed)
     observed = seen & player[None, :]
-    delta = delta0 + delta_per_m * np.asarray(travelled_m, np.float64)[:, None] + delta_per_range * ranges_ref[None, :]
+    turned = np.abs(np.asarray(rel_pose, np.float64)[:, 2])  # each companion's rotation, radians
+    delta = (delta0 + delta_per_m * np.asarray(travelled_m, np.float64)[:, None]
+             + (delta_per_range + delta_per_turn * turned[:, None]) * ranges_ref[None, :])
     d = np.where(observed, np.minimum(dist, gate) / delta, np.nan)  # saturated at the gate
     mean_d = np.zeros(n)
     sizes = np.zeros(n)
@@ -200,6 +202,6 @@ def projective_reference(ranges_ref, valid_ref, ranges_nbr, valid_nbr, rel_pose,
         for j in np.flatnonzero(player):
             both = observed[:, i] & observed[:, j]
             if both.any():
-                P[i, j] = 1.0 - np.mean(np.abs(d[both, i] - d[both, j]))
+                P[i, j] = 1.0 - np.mean(np.minimum(np.abs(d[both, i] - d[both, j]), propensity_cap))
     return {"player": player, "observed": observed, "dist": dist, "d": d, "mean_d": mean_d, "sizes": sizes,
             "propensity": P, "bearing": bearing_beams}

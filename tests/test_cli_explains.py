@@ -76,7 +76,7 @@ def test_params_by_stage_with_the_tags_explained():
     listed = re.findall(r"^  (\w+) = ", out, flags=re.M)
     assert listed == [name for name, *_ in Params.describe()]  # each once, in order
     assert re.search(r"^  unmatched = 'static'  \[recompiles\]$", out, flags=re.M)
-    assert re.search(r"^  delta0_m = 0\.03  \[sweep\]$", out, flags=re.M)
+    assert re.search(rf"^  delta0_m = {re.escape(repr(Params().delta0_m))}  \[sweep\]$", out, flags=re.M)
     assert re.search(r"^  icp_kernel_m = 0\.05$", out, flags=re.M)  # mapping: never compiled
     # a stage heading precedes its parameters
     assert out.index("\nfeatures\n") < out.index("  delta0_m = ") < out.index("\nmapping")

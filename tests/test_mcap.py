@@ -293,7 +293,7 @@ def test_3d_box_is_dynamic_with_kiss_icp_poses(scene3d, tmp_path):
     moved = log.poses[-1, :3, 3]
     assert moved[0] > 0.5 * truth_rel[-1, 0, 3]  # KISS-ICP tracked the drive (not identity poses)
     assert np.abs(log.poses[:, :3, 3] - truth_rel[:, :3, 3]).max() < 0.25
-    params = Params(window=4, delta0_m=0.2)
+    params = Params.clouds(window=4)
     labels = classify_cloud_log(log, params).labels
     truth = np.concatenate(_truth_of_players(scene3d, log))
     lab = labels.ravel()
@@ -307,11 +307,14 @@ def test_3d_box_is_dynamic_with_kiss_icp_poses(scene3d, tmp_path):
     assert with_odom.log.pose_source == "odometry"
     np.testing.assert_allclose(with_odom.log.poses, scene3d.poses, atol=1e-9)
     out, npz = tmp_path / "lidar.out.mcap", tmp_path / "lidar.npz"
-    flags = ["-q", "--window", "4", "--delta0-m", "0.2", "--cloud-players", "512"]
+    flags = ["-q", "--preset", "clouds", "--window", "4", "--cloud-players", "512"]
     for target in (out, npz):
         res = runner.invoke(app, ["classify", str(odom), "-o", str(target), *flags])
         assert res.exit_code == 0, res.output
     expect = read_labels(npz).labels
+    used = read_labels(npz).params  # --preset clouds, then --window on top of it
+    assert used["delta0_m"] == Params.clouds().delta0_m and used["gate_radius_m"] == Params.clouds().gate_radius_m
+    assert used["window"] == 4 and used["init_threshold"] == Params.clouds().init_threshold
     _, msgs = _messages(out)
     clouds = [d for t, _, d in msgs if t == "/points/labelled"]
     assert len(clouds) == log.n_scans

@@ -4,11 +4,16 @@ import json
 
 import numpy as np
 import pytest
+from typer.testing import CliRunner
 
 from dynslam_jax import ConfigError, InputError, NumericParams, Params, classify, classify_log
+from dynslam_jax.cli import app
 from dynslam_jax.config import NUMERIC_UNITS
 from dynslam_jax.core.windows import relative_poses, window_indices
 from dynslam_jax.pipeline import classify_windows
+from dynslam_jax.sim import make_scene
+
+runner = CliRunner()
 
 
 @pytest.mark.parametrize("n, t", [(21, 20), (30, 20), (100, 5), (2, 1)])
@@ -56,8 +61,26 @@ def test_one_compilation_per_shape(real_logs):
 def test_numeric_params_change_results_without_recompiling(real_logs):
     log = real_logs["run_1.log"].slice(0, 64)
     a = classify(log, delta0_m=0.05)
-    b = classify(log, delta0_m=0.5)
+    b = classify(log, delta0_m=0.1)
     assert (a != b).any()
+
+
+def test_a_threshold_no_displacement_can_reach_is_refused(tmp_path):
+    """d <= gate / delta0, so a start threshold at or above it labels nothing dynamic: classify
+    refuses it (the library and the CLI, before reading); a sweep may cross such points."""
+    bad = Params(gate_radius_m=0.5, delta0_m=0.2, init_threshold=3.0)
+    assert bad.unreachable().startswith("parameters gate_radius_m=0.5 / delta0_m=0.2 = 2.5 <= init_threshold=3.0")
+    assert Params(gate_radius_m=0.5, delta0_m=0.2, init_threshold=2.4).unreachable() is None
+    assert bad.replace(init="paper").unreachable() is None  # no threshold start
+    assert Params().unreachable() is None and Params.clouds().unreachable() is None
+    log = make_scene("corridor", 0, n_scans=12).log
+    with pytest.raises(ConfigError, match="no displacement can reach the threshold"):
+        classify_log(log, bad)
+    res = runner.invoke(app, ["classify", str(tmp_path / "missing.log"), "-o", str(tmp_path / "o.npz"),
+                              "--gate-radius-m", "0.5", "--delta0-m", "0.2", "--init-threshold", "3"])
+    assert res.exit_code == 1 and "no displacement can reach the threshold" in res.output
+    assert not (tmp_path / "o.npz").exists()
+    assert Params.clouds(window=3).window == 3 and Params.clouds().delta0_m == 0.1
 
 
 def test_params_validation_and_files(tmp_path):

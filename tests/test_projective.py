@@ -153,7 +153,8 @@ def _reference(window, params):
         *window, search_beams=params.search_beams, gate=params.gate_radius_m, delta0=params.delta0_m,
         delta_per_m=params.delta_per_m, delta_per_range=params.delta_per_range, edge_max=params.edge_max_m,
         edge_per_range=params.edge_per_range, occlusion_margin=params.occlusion_margin_m,
-        sigma_min=params.sigma_min, min_observed=params.min_observed)
+        sigma_min=params.sigma_min, min_observed=params.min_observed, delta_per_turn=params.delta_per_turn,
+        propensity_cap=params.propensity_cap)
 
 
 @pytest.mark.parametrize("params", [

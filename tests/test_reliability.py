@@ -498,12 +498,12 @@ def test_errors_reach_stderr_while_the_progress_bar_is_live(small, tmp_path):
     one = subprocess.run([sys.executable, "-c", _LAUNCH, "classify", str(bad), "-o", str(tmp_path / "o.npz")],
                          capture_output=True, env=env, timeout=300, text=True)
     assert one.returncode == 1
-    assert f"error: {bad}:1:" in one.stderr and "error:" not in one.stdout, (one.stdout, one.stderr)
+    assert f"error: {bad}: no laser scans" in one.stderr and "error:" not in one.stdout, (one.stdout, one.stderr)
     several = subprocess.run([sys.executable, "-c", _LAUNCH, "classify", str(good), str(bad), "-o",
                               str(tmp_path / "labels"), "--jobs", "1", *WINDOW],
                              capture_output=True, env=env, timeout=300, text=True)
     assert several.returncode == 1
-    assert f"error: {bad}:1:" in several.stderr and "error:" not in several.stdout, (several.stdout, several.stderr)
+    assert f"error: {bad}: no laser scans" in several.stderr and "error:" not in several.stdout, (several.stdout, several.stderr)
     assert "good.log: 12 scans" in several.stdout and "2 logs: 1 classified" in several.stdout
     assert "good.log: 12 scans" not in several.stderr
 

@@ -161,18 +161,24 @@ def align_companion(
     the odometry, thanks to the damping.
     """
 
+    # Beams without a return may hold any range (inf in ROS logs, a sentinel in text logs);
+    # they are masked, and zeroed so that no inf * 0 turns the normal equations into NaN.
+    q = jnp.where(q_valid[:, None], q, 0.0)
+    ranges = jnp.where(valid, ranges, 0.0)
+
     def step(pose, _):
         qc = to_companion(q, pose)
         mt = local_match(qc, q_valid, ranges, valid, angles, search_beams=search_beams,
                          edge_max_m=edge_max_m, occlusion_margin_m=occlusion_margin_m,
                          edge_per_range=edge_per_range)
         use = mt.is_line & mt.visible & (mt.dist <= gate_m)
-        r = jnp.sum(mt.normal * (qc - mt.foot), axis=-1)  # signed point-to-line residual
+        r = jnp.where(use, jnp.sum(mt.normal * (qc - mt.foot), axis=-1), 0.0)  # signed point-to-line residual
         w = jnp.where(use, 1.0 / (1.0 + (r / kernel_m) ** 2) ** 2, 0.0)
         # qc moves with the companion pose: qc = R(-th)(q - t). Perturbing the pose by
         # (dx, dy, dth) in the companion's own frame moves qc by -(dx, dy) - dth * perp(qc).
         perp = jnp.stack([-qc[:, 1], qc[:, 0]], axis=-1)
         jac = -jnp.stack([mt.normal[:, 0], mt.normal[:, 1], jnp.sum(mt.normal * perp, axis=-1)], axis=-1)
+        jac = jnp.where(use[:, None], jac, 0.0)
         H = jnp.einsum("n,ni,nj->ij", w, jac, jac)
         g = jnp.einsum("n,ni,n->i", w, jac, r)
         damp = 1e-3 * (jnp.trace(H) / 3.0) + 1e-6

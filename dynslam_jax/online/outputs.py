@@ -2,7 +2,7 @@
 
 Every output has ``scan(labelled, pose)`` (one labelled scan and the laser pose to show it at),
 ``grid(occupancy_grid, stamp)`` (the online map) and ``close(ok)``. :class:`McapOutput` encodes
-LaserScans as the MCAP writer of :mod:`dynslam_jax.io.mcap` does (``_scan_msg``,
+LaserScans as the MCAP writer of :mod:`dynslam_jax.io.mcap_write` does (``_scan_msg``,
 ``_split_ranges``: the other beams +inf) and hands each message to the writer at once, in a
 temporary file beside the output that is renamed onto it when the stream ends (after an
 error or Ctrl-C nothing is left). The live view is :mod:`.live`.
@@ -19,7 +19,8 @@ import numpy as np
 from .. import transforms as tf
 from ..errors import InputError
 from ..io.atomic import atomic_path
-from ..io.mcap import DYNAMIC_TOPIC, LASER_SCAN, STATIC_TOPIC, TF_MESSAGE, _scan_msg, _split_ranges, _stamps_ns
+from ..io.mcap_write import DYNAMIC_TOPIC, STATIC_TOPIC, _scan_msg, _split_ranges, _stamps_ns
+from ..io.ros_read import LASER_SCAN, TF_MESSAGE
 from ..io.ros2_msgs import MSGDEFS
 from ..mapping.grid import OccupancyGrid, probabilities
 from .stream import LabelledScan
