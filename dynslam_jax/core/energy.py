@@ -42,7 +42,8 @@ from typing import NamedTuple
 import jax.numpy as jnp
 
 __all__ = [
-    "EnergyTerms", "couplings", "coupling_scale", "field", "scan_neighbours", "radius_neighbours",
+    "EnergyTerms", "couplings", "coupling_scale", "field", "scan_neighbours", "scan_neighbour_bands",
+    "band_matrix", "radius_neighbours",
     "energy_terms", "energy", "flip_gains", "local_fields", "swap_delta",
 ]
 
@@ -55,16 +56,25 @@ class EnergyTerms(NamedTuple):
     scale: jnp.ndarray  # () the coupling scale Z the field and coherence are measured in
 
 
-def couplings(propensity: jnp.ndarray, sizes: jnp.ndarray, mask: jnp.ndarray) -> jnp.ndarray:
+def couplings(propensity: jnp.ndarray, sizes: jnp.ndarray, mask: jnp.ndarray, *, symmetric: bool = False
+              ) -> jnp.ndarray:
     """(n, n) symmetric pairwise couplings Jp of players (zero rows/columns for non-players).
 
     Args:
       propensity: (n, n) p_ij.
       sizes: (n,) s_i > 0 for players (anything for the others).
       mask: (n,) bool, True for players.
+      symmetric: static; the caller promises p_ij == p_ji bit for bit (the features' own
+        propensities are), so Jp_ij = p_ij s_j / s_i + p_ij s_i / s_j is formed without a
+        transpose -- the same numbers as the general w + w.T, one pass over (n, n) instead
+        of two reads of the propensity, one of them transposed.
     """
     pair = mask[:, None] & mask[None, :] & ~jnp.eye(mask.shape[0], dtype=bool)
     safe = jnp.where(mask, sizes, 1.0)
+    if symmetric:
+        # w_ji = (p_ji * s_i) / s_j with p_ji = p_ij: the operations of the transpose, in its order
+        return jnp.where(pair, propensity * safe[None, :] / safe[:, None] + propensity * safe[:, None] / safe[None, :],
+                         0.0)
     w = jnp.where(pair, propensity * safe[None, :] / safe[:, None], 0.0)
     return w + w.T
 
@@ -91,18 +101,49 @@ def scan_neighbours(points: jnp.ndarray, mask: jnp.ndarray, radius_m, per_range,
     """(n, n) 0/1 symmetric adjacency of players of one ordered 2D scan: beams i and j,
     1 <= |i - j| <= ``span``, whose endpoints (n, 2) lie within radius_m + per_range *
     min(range_i, range_j) of each other."""
+    return band_matrix(scan_neighbour_bands(points, mask, radius_m, per_range, span))
+
+
+def scan_neighbour_bands(points: jnp.ndarray, mask: jnp.ndarray, radius_m, per_range, span: int) -> jnp.ndarray:
+    """(span, n) the adjacency of :func:`scan_neighbours` by diagonals: row o - 1, column i
+    is the link of beams i and i + o (0 where i + o is past the scan). O(span n), where the
+    dense matrix is O(n^2); the same numbers, pair by pair."""
     n = points.shape[0]
-    idx = jnp.arange(n)
-    sep = jnp.abs(idx[:, None] - idx[None, :])
-    band = (sep >= 1) & (sep <= span)
-    return radius_neighbours(points, mask, radius_m, per_range) * band.astype(points.dtype)
+    rng = jnp.sqrt(jnp.sum(points * points, axis=-1))
+    rows = []
+    for o in range(1, span + 1):
+        if o >= n:
+            rows.append(jnp.zeros((n,), points.dtype))
+            continue
+        a, b = points[:-o], points[o:]
+        # the sum over the coordinates written out (an (m, D) sum over D of 2 is slow on CPU)
+        gap2 = sum((a[:, k] - b[:, k]) ** 2 for k in range(points.shape[1]))
+        lim = radius_m + per_range * jnp.minimum(rng[:-o], rng[o:])
+        link = (mask[:-o] & mask[o:] & (gap2 <= lim * lim)).astype(points.dtype)
+        rows.append(jnp.concatenate([link, jnp.zeros((o,), points.dtype)]))
+    return jnp.stack(rows)
+
+
+def band_matrix(bands: jnp.ndarray) -> jnp.ndarray:
+    """(n, n) symmetric matrix with entry (i, i + o) = (i + o, i) = bands[o - 1, i] for
+    1 <= o <= len(bands), zero elsewhere: built by comparisons of indices and broadcasts
+    (no gather, no scatter)."""
+    span, n = bands.shape
+    i = jnp.arange(n)[:, None]
+    j = jnp.arange(n)[None, :]
+    out = jnp.zeros((n, n), bands.dtype)
+    for o in range(1, span + 1):
+        b = bands[o - 1]
+        out = jnp.where(j == i + o, b[:, None], jnp.where(i == j + o, b[None, :], out))
+    return out
 
 
 def radius_neighbours(points: jnp.ndarray, mask: jnp.ndarray, radius_m, per_range) -> jnp.ndarray:
     """(n, n) 0/1 symmetric adjacency of players (n, D) within radius_m + per_range *
     min(range_i, range_j) of each other (unordered points, e.g. 3D)."""
     rng = jnp.sqrt(jnp.sum(points * points, axis=-1))
-    gap2 = jnp.sum((points[:, None, :] - points[None, :, :]) ** 2, axis=-1)
+    # the sum over the coordinates written out (an (n, n, D) sum over D is slow on CPU)
+    gap2 = sum((points[:, None, k] - points[None, :, k]) ** 2 for k in range(points.shape[1]))
     lim = radius_m + per_range * jnp.minimum(rng[:, None], rng[None, :])
     pair = mask[:, None] & mask[None, :] & ~jnp.eye(mask.shape[0], dtype=bool)
     return (pair & (gap2 <= lim * lim)).astype(points.dtype)
@@ -126,7 +167,8 @@ def energy_terms(feats, num, *, ordered: bool, span: int, evidence=None, pair_no
         player's frustration most, so it follows the majority).
     """
     mask = feats.player
-    Jp = couplings(feats.propensity, feats.sizes, mask)
+    # the features' propensities are symmetric bit for bit (|d_i - d_j| = |d_j - d_i|)
+    Jp = couplings(feats.propensity, feats.sizes, mask, symmetric=True)
     Z = coupling_scale(Jp, mask)
     if pair_normalise:
         m = jnp.sum(jnp.abs(Jp), axis=1)
@@ -138,14 +180,19 @@ def energy_terms(feats, num, *, ordered: bool, span: int, evidence=None, pair_no
         conf = jnp.mean(feats.observed.astype(Jp.dtype), axis=0)
     own = feats.mean_d if evidence is None else evidence
     h = num.field_weight * Z * field(own, conf, mask, num.init_threshold, num.field_cap)
-    if ordered:
-        A = scan_neighbours(feats.points, mask, num.smooth_radius_m, num.smooth_per_range, span)
-    else:
-        A = radius_neighbours(feats.points, mask, num.smooth_radius_m, num.smooth_per_range)
     # contrast-sensitive: neighbours whose evidence differs much are linked weakly (an object's
     # edge against the wall behind it); smooth_contrast = inf links all neighbours alike
-    gap = jnp.abs(own[:, None] - own[None, :])
-    A = A * jnp.exp(-gap / num.smooth_contrast)
+    if ordered:
+        # a band of width span: weigh its diagonals, then lay them out (O(span n) exponentials)
+        bands = scan_neighbour_bands(feats.points, mask, num.smooth_radius_m, num.smooth_per_range, span)
+        n = own.shape[0]
+        gaps = jnp.stack([jnp.concatenate([jnp.abs(own[:-o] - own[o:]), jnp.zeros((o,), own.dtype)]) if o < n
+                          else jnp.zeros((n,), own.dtype) for o in range(1, span + 1)])
+        A = band_matrix(bands * jnp.exp(-gaps / num.smooth_contrast))
+    else:
+        A = radius_neighbours(feats.points, mask, num.smooth_radius_m, num.smooth_per_range)
+        gap = jnp.abs(own[:, None] - own[None, :])
+        A = A * jnp.exp(-gap / num.smooth_contrast)
     J = num.pair_weight * Jp + (num.smooth_weight * Z) * A
     return EnergyTerms(J=J, h=h.astype(J.dtype), scale=Z)
 
