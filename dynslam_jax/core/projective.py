@@ -25,6 +25,7 @@ Everything keeps the landscape energy at the centre: the output is the same
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
@@ -76,33 +77,100 @@ def local_match(
       edge_max_m: longest edge between consecutive endpoints treated as one surface, plus
         ``edge_per_range`` times the mean range of its two endpoints.
       occlusion_margin_m: a return this much in front of the point means it is hidden.
+
+    Vmapped (over companions, windows, parameter sets, in any nesting), it runs as one batch
+    of rows: the mapped axes are folded into the rows of :func:`_match_rows` rather than
+    turned into batched gathers (see there).
     """
-    m = ranges.shape[0]
     dtype = qc.dtype
-    p = endpoints(ranges, angles, jnp.zeros((3,), ranges.dtype))  # (m, 2) companion frame
+
+    def row(v):
+        return jnp.reshape(jnp.asarray(v, dtype), (1,))
+
+    out = _rows_fn(search_beams)(qc[None], q_valid[None], ranges[None], valid[None], angles, row(edge_max_m),
+                                 row(occlusion_margin_m), row(edge_per_range))
+    return ProjectiveMatch(*(a[0] for a in out))
+
+
+@functools.lru_cache(maxsize=None)
+def _rows_fn(search_beams: int):
+    """:func:`_match_rows` for one K, with a batching rule that folds a vmapped axis into the
+    rows (so that nested vmaps end in one flat batch, whose gathers index one flat array)."""
+
+    @jax.custom_batching.custom_vmap
+    def rows(qc, q_valid, ranges, valid, angles, edge_max_m, occlusion_margin_m, edge_per_range):
+        return _match_rows(qc, q_valid, ranges, valid, angles, edge_max_m, occlusion_margin_m, edge_per_range,
+                           search_beams=search_beams)
+
+    @rows.def_vmap
+    def _(axis_size, in_batched, *args):
+        if in_batched[4]:  # per-window beam angles: no flat form; map the rows function itself
+            axes = tuple(0 if b else None for b in in_batched)
+            out = jax.vmap(rows, in_axes=axes)(*args)
+            return out, tuple(True for _ in out)
+        n_rows = args[0].shape[1] if in_batched[0] else args[0].shape[0]  # qc: ([V,] R, n, 2)
+
+        def fold(a, batched):
+            a = a if batched else jnp.broadcast_to(a, (axis_size,) + a.shape)
+            return a.reshape((axis_size * n_rows,) + a.shape[2:])
+
+        flat = [a if k == 4 else fold(a, b) for k, (a, b) in enumerate(zip(args, in_batched))]
+        out = rows(*flat)
+        out = tuple(a.reshape((axis_size, n_rows) + a.shape[1:]) for a in out)
+        return out, tuple(True for _ in out)
+
+    return rows
+
+
+def _match_rows(qc, q_valid, ranges, valid, angles, edge_max_m, occlusion_margin_m, edge_per_range, *,
+                search_beams: int) -> tuple:
+    """:func:`local_match` of R rows at once: qc (R, n, 2), q_valid (R, n), ranges and valid
+    (R, m), angles (m,), the three lengths (R,). Returns the fields of ProjectiveMatch with a
+    leading R.
+
+    Candidates are the beams b-K-1 .. b+K+1 of each point's bearing b and the segments
+    joining consecutive ones. The rows' endpoints are laid out in one flat array, each row
+    padded by K+1 beams on either side (the edge beam repeated, no return), so a candidate is
+    one gather from it at ``row * stride + b + k``, always in bounds: no clipping, and no
+    batched gather (whose index arrays XLA builds per gather, with the index arithmetic).
+    The running minimum stays on (R, n) arrays, which XLA vectorises; (n, candidates, 2)
+    arrays with tiny minor axes run ~5x slower on CPU.
+    """
+    n_rows, m = ranges.shape
+    dtype = qc.dtype
+    K = search_beams
+    pad = K + 1
+    stride = m + 2 * pad
+    p = endpoints(ranges, angles, jnp.zeros((n_rows, 3), ranges.dtype))  # (R, m, 2) companion frames
+    x, y = p[..., 0], p[..., 1]
+    r_in = jnp.where(valid, ranges.astype(dtype), jnp.inf)
+
+    def padded(a, fill_lo, fill_hi):
+        return jnp.concatenate([jnp.broadcast_to(fill_lo, (n_rows, pad)), a, jnp.broadcast_to(fill_hi, (n_rows, pad))],
+                               axis=1).reshape(-1)
+
+    inf = jnp.full((n_rows, 1), jnp.inf, dtype)
+    xs, ys, rs = padded(x, x[:, :1], x[:, -1:]), padded(y, y[:, :1], y[:, -1:]), padded(r_in, inf, inf)
+
     rho = jnp.sqrt(jnp.sum(qc * qc, axis=-1))
-    bearing = jnp.arctan2(qc[:, 1], qc[:, 0])
+    bearing = jnp.arctan2(qc[..., 1], qc[..., 0])
     step = (angles[-1] - angles[0]) / max(m - 1, 1)
     pos = (bearing - angles[0]) / step  # fractional beam index of the bearing
     in_fov = (pos >= -0.5) & (pos <= m - 0.5)
     b = jnp.clip(jnp.floor(pos).astype(jnp.int32), 0, m - 1)
+    first = b + (jnp.arange(n_rows, dtype=jnp.int32) * stride)[:, None]  # flat index of beam b - K - 1
 
-    # Candidates are the beams b-K-1 .. b+K+1 and the segments joining consecutive ones.
-    # Each candidate is an (n,) gather and the running minimum stays on (n,) arrays: XLA
-    # vectorises those; (n, candidates, 2) arrays with tiny minor axes run ~5x slower on CPU.
-    x, y = p[:, 0], p[:, 1]
-    r_in = jnp.where(valid, ranges.astype(dtype), jnp.inf)
-    qx, qy = qc[:, 0], qc[:, 1]
-    inf = jnp.full(qx.shape, jnp.inf, dtype)
+    qx, qy = qc[..., 0], qc[..., 1]
+    edge_max_m, edge_per_range = edge_max_m[:, None], edge_per_range[:, None]
+    best = jnp.full(qx.shape, jnp.inf, dtype)
     zero = jnp.zeros(qx.shape, dtype)
-    best, fx, fy, nx, ny = inf, zero, zero, zero, zero
+    fx, fy, nx, ny = zero, zero, zero, zero
     is_line = jnp.zeros(qx.shape, bool)
     prev = None
     r_cols = {}
-    for o in range(-search_beams - 1, search_beams + 2):
-        j = jnp.clip(b + o, 0, m - 1)
-        inside = (b + o >= 0) & (b + o <= m - 1)
-        cx, cy, cr = x[j], y[j], jnp.where(inside, r_in[j], jnp.inf)
+    for k, o in enumerate(range(-K - 1, K + 2)):
+        j = first + k
+        cx, cy, cr = (a.at[j].get(mode="promise_in_bounds") for a in (xs, ys, rs))
         r_cols[o] = cr
         ok = jnp.isfinite(cr)
         d2 = jnp.where(ok, (qx - cx) ** 2 + (qy - cy) ** 2, jnp.inf)  # the point itself
@@ -131,9 +199,9 @@ def local_match(
     # (b is floor(pos) clipped into the scan; the nearest beam is round(pos), clipped too, i.e. b or b + 1)
     nearest = jnp.clip(jnp.floor(pos + 0.5).astype(jnp.int32), 0, m - 1)
     r_near = jnp.where(nearest == b, r_cols[0], r_cols[1])
-    occluded = r_near < rho - occlusion_margin_m
+    occluded = r_near < rho - occlusion_margin_m[:, None]
     dist = jnp.where(q_valid, jnp.sqrt(best), jnp.inf)
-    return ProjectiveMatch(dist, normal, foot, is_line, q_valid & in_fov & ~occluded)
+    return dist, normal, foot, is_line, q_valid & in_fov & ~occluded
 
 
 def align_companion(
