@@ -32,10 +32,11 @@ import jax
 import jax.numpy as jnp
 
 from ..config import NumericParams
+from ._materialise import materialise
 from .features import WindowFeatures, endpoints
 
 __all__ = [
-    "ProjectiveMatch", "WindowMatches", "to_companion", "local_match", "align_companion", "projective_matches",
+    "ProjectiveMatch", "WindowMatches", "to_companion", "own_endpoints", "local_match", "align_companion", "projective_matches",
     "match_features", "projective_features",
 ]
 
@@ -50,7 +51,8 @@ class ProjectiveMatch(NamedTuple):
 
 def to_companion(q: jnp.ndarray, pose: jnp.ndarray) -> jnp.ndarray:
     """Points q (n, 2) of the reference frame in the frame of a companion at ``pose`` (3,)."""
-    c, s = jnp.cos(pose[2]), jnp.sin(pose[2])
+    # once per pose, not once per point (XLA would fuse the cosine into the per-point arithmetic)
+    c, s = materialise(jnp.stack([jnp.cos(pose[2]), jnp.sin(pose[2])]))
     dx, dy = q[:, 0] - pose[0], q[:, 1] - pose[1]
     return jnp.stack([c * dx + s * dy, -s * dx + c * dy], axis=-1)
 
@@ -141,18 +143,23 @@ def _match_rows(qc, q_valid, ranges, valid, angles, edge_max_m, occlusion_margin
     K = search_beams
     pad = K + 1
     stride = m + 2 * pad
-    p = endpoints(ranges, angles, jnp.zeros((n_rows, 3), ranges.dtype))  # (R, m, 2) companion frames
-    x, y = p[..., 0], p[..., 1]
+    # the companions' endpoints in their own frames (each beam's cosine computed once), each
+    # row padded by its edge beam, whose range counts as no return there; the concatenation
+    # also keeps the padded arrays materialised for the gathers (fused into them, the
+    # endpoints would be recomputed for every candidate)
+    p = own_endpoints(ranges, angles)  # (R, m, 2)
     r_in = jnp.where(valid, ranges.astype(dtype), jnp.inf)
 
     def padded(a, fill_lo, fill_hi):
         return jnp.concatenate([jnp.broadcast_to(fill_lo, (n_rows, pad)), a, jnp.broadcast_to(fill_hi, (n_rows, pad))],
                                axis=1).reshape(-1)
 
+    x, y = p[..., 0], p[..., 1]
     inf = jnp.full((n_rows, 1), jnp.inf, dtype)
     xs, ys, rs = padded(x, x[:, :1], x[:, -1:]), padded(y, y[:, :1], y[:, -1:]), padded(r_in, inf, inf)
 
-    rho = jnp.sqrt(jnp.sum(qc * qc, axis=-1))
+    qx, qy = qc[..., 0], qc[..., 1]
+    rho = jnp.sqrt(qx * qx + qy * qy)
     bearing = jnp.arctan2(qc[..., 1], qc[..., 0])
     step = (angles[-1] - angles[0]) / max(m - 1, 1)
     pos = (bearing - angles[0]) / step  # fractional beam index of the bearing
@@ -160,7 +167,6 @@ def _match_rows(qc, q_valid, ranges, valid, angles, edge_max_m, occlusion_margin
     b = jnp.clip(jnp.floor(pos).astype(jnp.int32), 0, m - 1)
     first = b + (jnp.arange(n_rows, dtype=jnp.int32) * stride)[:, None]  # flat index of beam b - K - 1
 
-    qx, qy = qc[..., 0], qc[..., 1]
     edge_max_m, edge_per_range = edge_max_m[:, None], edge_per_range[:, None]
     best = jnp.full(qx.shape, jnp.inf, dtype)
     zero = jnp.zeros(qx.shape, dtype)
@@ -202,6 +208,15 @@ def _match_rows(qc, q_valid, ranges, valid, angles, edge_max_m, occlusion_margin
     occluded = r_near < rho - occlusion_margin_m[:, None]
     dist = jnp.where(q_valid, jnp.sqrt(best), jnp.inf)
     return dist, normal, foot, is_line, q_valid & in_fov & ~occluded
+
+
+def own_endpoints(ranges: jnp.ndarray, angles: jnp.ndarray) -> jnp.ndarray:
+    """(..., m, 2) endpoints of ranges (..., m) in their scan's own frame: ``endpoints(ranges,
+    angles, 0)``, with the cosine and sine of each beam angle computed once, not per scan
+    (vmapped, the angles are not batched)."""
+    c, s = materialise(jnp.stack([jnp.cos(angles), jnp.sin(angles)]))
+    lead = (1,) * (ranges.ndim - 1)
+    return jnp.stack([ranges * c.reshape(lead + c.shape), ranges * s.reshape(lead + s.shape)], axis=-1)
 
 
 def align_companion(
@@ -278,7 +293,7 @@ def projective_matches(
 ) -> WindowMatches:
     """The association of one 2D window: distances and visibility (arguments as
     :func:`projective_features`)."""
-    q = endpoints(ranges_ref, angles_rad, jnp.zeros((3,), ranges_ref.dtype))  # (n, 2)
+    q = own_endpoints(ranges_ref, angles_rad)  # (n, 2)
     opts = dict(search_beams=search_beams, edge_max_m=num.edge_max_m, occlusion_margin_m=num.occlusion_margin_m,
                 edge_per_range=num.edge_per_range)
     if align_iterations > 0:

@@ -35,8 +35,12 @@ __all__ = ["seeded_expansion", "seeded", "seeded_unpolished", "seeds"]
 
 def seeds(mask, d):
     """(static, dynamic) seed masks by Eqs. 15-16: every d_i^a <= 1, every d_i^a > 1."""
-    static0 = mask & jnp.all(d <= 1.0, axis=0)
-    return static0, mask & jnp.all(d > 1.0, axis=0) & ~static0
+    # an unrolled AND over the t rows is elementwise along n (vectorised); a reduction over
+    # the leading axis of (t, n), with d's producers fused into it, runs ~50x slower on CPU
+    static0, dynamic0 = mask, mask
+    for a in range(d.shape[0]):
+        static0, dynamic0 = static0 & (d[a] <= 1.0), dynamic0 & (d[a] > 1.0)
+    return static0, dynamic0 & ~static0
 
 
 def seeded_expansion(J, mask, static0, dynamic0, field=None):
