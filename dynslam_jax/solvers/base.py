@@ -30,7 +30,7 @@ from ..core.energy import energy, flip_gains, swap_delta
 
 __all__ = [
     "SolveResult", "Solver", "Aux", "CONVERGED", "MAX_ITER", "INFEASIBLE", "finish", "REGISTRY",
-    "register", "flip_allowed", "make_nonempty", "n_players",
+    "register", "flip_allowed", "make_nonempty", "n_players", "first_argmax", "first_argmin",
 ]
 
 CONVERGED = 0  #: status: no move of the method lowers the energy any more
@@ -80,6 +80,23 @@ def register(
     if kind not in ("solver", "baseline"):
         raise ValueError(f"kind must be 'solver' or 'baseline', got {kind!r}")
     REGISTRY[name] = Solver(name, fn, max_n, default_max_iter, doc, kind, needs_d)
+
+
+def first_argmax(v: jnp.ndarray) -> jnp.ndarray:
+    """``jnp.argmax(v)`` of a vector (n,): the first index of the largest value (of the first
+    NaN, if any), as a max and a min over plain reductions: XLA vectorises those, where it runs
+    the (value, index) reduction of argmax element by element (~3x slower on CPU, and the
+    solvers' loops take one per step)."""
+    top = jnp.max(v)
+    hit = (v == top) | (v != v)
+    return jnp.min(jnp.where(hit, jnp.arange(v.shape[0], dtype=jnp.int32), v.shape[0])).astype(jnp.int32)
+
+
+def first_argmin(v: jnp.ndarray) -> jnp.ndarray:
+    """``jnp.argmin(v)`` of a vector (n,) by plain reductions (see :func:`first_argmax`)."""
+    low = jnp.min(v)
+    hit = (v == low) | (v != v)
+    return jnp.min(jnp.where(hit, jnp.arange(v.shape[0], dtype=jnp.int32), v.shape[0])).astype(jnp.int32)
 
 
 def n_players(mask) -> jnp.ndarray:

@@ -19,7 +19,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from .base import CONVERGED, MAX_ITER, flip_allowed, make_nonempty, register
+from .base import CONVERGED, MAX_ITER, first_argmin, flip_allowed, make_nonempty, register
 
 __all__ = ["icm_sequential", "icm_random", "polish", "kl_pass", "FLIP_RTOL", "KL_DEPTH", "POLISH_SWEEPS"]
 
@@ -45,10 +45,10 @@ def _sweeps(J, mask, sigma, h, tol, key, max_iter, nonempty: bool, randomised: b
         allowed = flip_allowed(mask, sigma, nonempty)
         wants = allowed & (sigma * h < -tol) & (rank > pos)
         found = jnp.any(wants)
-        i = jnp.argmin(jnp.where(wants, rank, jnp.inf))
+        i = first_argmin(jnp.where(wants, rank, jnp.inf))
         new = jnp.where(found, -sigma[i], sigma[i])
         h = h + jnp.where(found, 2.0 * new, 0.0) * J[i]  # J symmetric: a row is contiguous
-        sigma = sigma.at[i].set(new)
+        sigma = jnp.where(idx == i, new, sigma)  # a one-hot select: elementwise under vmap, not a scatter
         # No flip left in this sweep: the sweep ends; it converged if it flipped nothing.
         done = ~found & ~flipped
         sweep = jnp.where(found, sweep, sweep + 1)
@@ -73,16 +73,19 @@ def kl_pass(J, mask, sigma, h, tol, depth: int, nonempty: bool, field=None):
 
     ``h`` are the local fields J sigma - field. Returns sigma, h and whether E fell.
     """
+    idx = jnp.arange(sigma.shape[0])
+
     def step(carry, _):
         s, hh, locked, total = carry
         allowed = flip_allowed(mask, s, nonempty) & ~locked
         g = jnp.where(allowed, s * hh, jnp.inf)
-        i = jnp.argmin(g)
+        i = first_argmin(g)
         ok = jnp.isfinite(g[i])
         new = jnp.where(ok, -s[i], s[i])
         hh = hh + jnp.where(ok, 2.0 * new, 0.0) * J[i]
-        s = s.at[i].set(new)
-        locked = locked.at[i].set(True)
+        hit = idx == i  # one-hot selects: elementwise under vmap, not scatters
+        s = jnp.where(hit, new, s)
+        locked = locked | hit
         total = total + jnp.where(ok, g[i], jnp.inf)
         return (s, hh, locked, total), (i, total)
 

@@ -27,7 +27,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from .base import CONVERGED, register
+from .base import CONVERGED, first_argmax, register
 from .icm import POLISH_SWEEPS, polish
 
 __all__ = ["seeded_expansion", "seeded", "seeded_unpolished", "seeds"]
@@ -62,14 +62,17 @@ def seeded_expansion(J, mask, static0, dynamic0, field=None):
     f_to0 = w @ dynamic0.astype(J.dtype)  # cost of joining group 0 (from group 1)
     f_to1 = w @ static0.astype(J.dtype) + field  # cost of joining group 1 (from group 0)
 
+    idx = jnp.arange(J.shape[0])
+
     def step(carry):
         x, placed, f_to0, f_to1, count = carry
         open_ = mask & ~placed
         conf = jnp.abs(f_to0 - f_to1) / mass
-        i = jnp.argmax(jnp.where(open_, conf, -1.0))
+        i = first_argmax(jnp.where(open_, conf, -1.0))
         to1 = f_to1[i] < f_to0[i]
-        x = x.at[i].set(to1.astype(jnp.int8))
-        placed = placed.at[i].set(True)
+        # one-hot selects rather than x.at[i].set: elementwise under vmap, not a scatter
+        x = jnp.where(idx == i, to1.astype(jnp.int8), x)
+        placed = placed | (idx == i)
         f_to0 = f_to0 + jnp.where(to1, w_cols[i], 0.0)
         f_to1 = f_to1 + jnp.where(to1, 0.0, w_cols[i])
         return x, placed, f_to0, f_to1, count + 1
