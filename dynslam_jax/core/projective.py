@@ -137,6 +137,12 @@ def _match_rows(qc, q_valid, ranges, valid, angles, edge_max_m, occlusion_margin
     batched gather (whose index arrays XLA builds per gather, with the index arithmetic).
     The running minimum stays on (R, n) arrays, which XLA vectorises; (n, candidates, 2)
     arrays with tiny minor axes run ~5x slower on CPU.
+
+    (Where all the outputs are used -- the alignment -- XLA evaluates the candidates once per
+    output. Choosing the closest element by its index and computing only its foot and normal
+    evaluates them once, but XLA contracts the same arithmetic into fused multiply-adds
+    differently there, and the refined poses of the real logs moved by up to 7 mm; so the
+    running choice stays as it is.)
     """
     n_rows, m = ranges.shape
     dtype = qc.dtype
