@@ -42,6 +42,58 @@ app = typer.Typer(
 )
 
 
+# ------------------------------------------------------------------------------ compilation cache
+
+
+def cache_dir() -> Path:
+    """Where the CLI keeps JAX's persistent compilation cache: ``$DYNSLAM_CACHE_DIR/jax`` if
+    that is set, else ``dynslam-jax/jax`` in the user's cache directory (``$XDG_CACHE_HOME`` or
+    ``~/.cache`` on Linux, ``~/Library/Caches`` on macOS, ``%LOCALAPPDATA%`` on Windows)."""
+    import os
+
+    root = os.environ.get("DYNSLAM_CACHE_DIR")
+    if root:
+        return Path(root) / "jax"
+    if sys.platform == "darwin":
+        base = Path.home() / "Library" / "Caches"
+    elif sys.platform.startswith("win"):
+        base = Path(os.environ.get("LOCALAPPDATA") or Path.home() / "AppData" / "Local")
+    else:
+        base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return base / "dynslam-jax" / "jax"
+
+
+def _use_compilation_cache(no_cache: bool) -> None:
+    """Turn on JAX's persistent compilation cache for this process (every compiled program,
+    however quick to compile, is kept), so that a later command with programs of the same
+    shapes loads them instead of compiling (3-4 s of a first ``dynslam classify``). Off with
+    ``--no-cache`` or ``DYNSLAM_NO_CACHE=1``. The library never turns it on by itself."""
+    import os
+
+    if no_cache or os.environ.get("DYNSLAM_NO_CACHE", "").strip() not in ("", "0"):
+        return
+    import jax
+
+    settings = {"jax_compilation_cache_dir": str(cache_dir()), "jax_persistent_cache_min_compile_time_secs": 0.0,
+                "jax_persistent_cache_min_entry_size_bytes": 0}
+    for name, value in settings.items():
+        jax.config.update(name, value)
+        os.environ[name.upper()] = str(value)  # worker processes of `classify --jobs` read it at import
+
+
+@app.callback()
+def _options(
+    no_cache: bool = typer.Option(
+        False, "--no-cache",
+        help="Compile every program afresh: do not read or write the compilation cache (also "
+             "DYNSLAM_NO_CACHE=1). The cache is dynslam-jax/jax in the user's cache directory (on Linux "
+             "~/.cache), or $DYNSLAM_CACHE_DIR/jax.",
+    ),
+) -> None:
+    """Find the moving objects in laser scans (landscape theory of aggregation, JAX)."""
+    _use_compilation_cache(no_cache)
+
+
 def _error(message: str, bar=None) -> None:
     """Print ``error: message`` on standard error (results and summaries go to standard output).
 

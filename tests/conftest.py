@@ -8,6 +8,11 @@ from pathlib import Path
 import jax
 import pytest
 
+# The CLI turns JAX's persistent compilation cache on; commands run in this process by the
+# tests must not write the user's cache (tests/test_compilation_cache.py runs its own, in a
+# temporary directory).
+os.environ.setdefault("DYNSLAM_NO_CACHE", "1")
+
 jax.config.update("jax_numpy_dtype_promotion", "strict")
 jax.config.update("jax_numpy_rank_promotion", "raise")
 
