@@ -1,16 +1,36 @@
-"""Time ``classify`` on robotdata1.log end to end (features + solve, after ``read_log``).
+"""Time ``classify`` on robotdata1.log end to end and stage by stage (issue 15).
 
-Prints cold (with compilation) and warm times, scans per second and peak memory of the
-paper-faithful configuration (``Params.paper()``) beside a plain numpy version of the same
-pipeline (written here: what a user gets by hand), measured in the same run, and then the same
-figures for the defaults (scan-aware association, seeded solver). Usage:
+For each configuration -- the defaults (``Params()``), the issue's TARGET (scan-to-scan poses,
+normalised pairs, field 3, coherence 1; while the defaults differ from it) and the
+paper-faithful one (``Params.paper()``) -- it prints the cold time (the first call in this
+process, with its compilation), the warm end-to-end time of ``classify_log`` (best and
+median of ``--repeats``), scans per second, and a per-stage profile: each stage of the
+pipeline run as its own jitted function on the same inputs (every chunk of the log), timed
+with ``block_until_ready``, best of ``--repeats``:
+
+  pose refinement   prepare_log (scan-to-scan alignment of consecutive scans; 0 for odometry)
+  window gathering  gather_windows on the host (numpy), every chunk
+  to device         the gathered batches put on the device
+  association       projective search (or the nearest endpoint), vmapped over the windows
+  features          displacements, sizes, propensities (match_features / dist_features)
+  energy terms      couplings, coupling scale, field, coherence; the start labels
+  solver            the configured solver on those terms
+  to host           the labels and per-window figures copied back
+
+The stages compiled apart are not the fused program ``classify_windows`` (XLA fuses across
+them), so their sum is printed beside the fused program's time. Then a plain numpy version of
+the paper-faithful pipeline (written here: what a user gets by hand), measured in the same
+run. CPU seconds (process time) are printed beside wall seconds: on a shared machine they are
+the steadier figure. Usage:
 
     python experiments/bench_classify.py [--log ../shared/data/robotdata1.log] [--repeats 5]
+        [--configs defaults,target,paper] [--skip-numpy]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import resource
 import time
 from pathlib import Path
@@ -18,6 +38,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+
+TARGET = dict(pose_refinement="scan_to_scan", pair_normalise=True, field_weight=3.0, smooth_weight=1.0)
 
 
 def numpy_classify(log, params):
@@ -72,16 +94,107 @@ def numpy_classify(log, params):
 
 
 def timed(fn, repeats: int):
-    """(result, cold seconds, warm seconds of each repeat) of ``fn()``: the first call compiles."""
+    """(result, cold seconds, warm wall seconds of each repeat, warm CPU seconds of each) of
+    ``fn()``: the first call compiles."""
     t0 = time.perf_counter()
-    fn()
+    out = fn()
     cold = time.perf_counter() - t0
-    warm = []
+    warm, cpu = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
         warm.append(time.perf_counter() - t0)
-    return out, cold, warm
+        cpu.append(time.process_time() - c0)
+    return out, cold, warm, cpu
+
+
+def best_of(fn, repeats: int) -> tuple[float, float]:
+    """(best wall, best CPU) seconds of ``fn()`` after one call that compiles."""
+    fn()
+    wall, cpu = [], []
+    for _ in range(repeats):
+        t0, c0 = time.perf_counter(), time.process_time()
+        fn()
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return min(wall), min(cpu)
+
+
+def stage_profile(log0, params, repeats: int) -> list[tuple[str, float, float]]:
+    """(stage, best wall s, best CPU s) of each stage of ``classify_log(log0, params)``, run
+    apart on the same inputs (module docstring), then the fused program and the sum."""
+    import jax
+    import jax.numpy as jnp
+
+    from dynslam_jax import pipeline as pl
+    from dynslam_jax.core.energy import energy_terms
+    from dynslam_jax.core.features import associate, dist_features, endpoints
+    from dynslam_jax.core.projective import match_features, projective_matches
+    from dynslam_jax.core.windows import gather_windows
+    from dynslam_jax.poses import prepare_log
+    from dynslam_jax.solvers import solve_couplings
+
+    rows = [("pose refinement", *best_of(lambda: prepare_log(log0, params), repeats))]
+    log = prepare_log(log0, params)
+    ref, nbr, _, _, chunk = pl._plan(log.n_scans, log.n_beams, params, log.source)
+    starts = range(0, len(ref), chunk)
+
+    def gather():
+        return [gather_windows(log, ref[s:s + chunk], nbr[s:s + chunk], pad_to=chunk) for s in starts]
+
+    rows.append(("window gathering", *best_of(gather, repeats)))
+    host = gather()
+    rows.append(("to device", *best_of(lambda: jax.block_until_ready([jax.device_put(tuple(b)) for b in host]),
+                                       repeats)))
+    batches = [jax.device_put(tuple(b)) for b in host]
+    angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
+    num, static = params.numeric(), pl.static_options(params)
+    keys = jax.random.split(jax.random.PRNGKey(0), chunk)
+    solve_opts = {k: v for k, v in static.items() if k not in pl._ASSOC}
+
+    if params.association == "projective":
+        assoc = jax.jit(jax.vmap(lambda b: projective_matches(
+            b[0], b[1], b[2], b[3], b[4], angles, num, search_beams=params.search_beams,
+            align_iterations=params.align_iterations)))
+        feats_of = jax.jit(jax.vmap(lambda m, b: match_features(m, b[1], b[5], num)))
+    else:
+        def nearest(b):
+            q = endpoints(b[0], angles, jnp.zeros((3,), b[0].dtype))
+            return associate(q, endpoints(b[2], angles, b[4]), b[3]), q
+
+        assoc = jax.jit(jax.vmap(nearest))
+        feats_of = jax.jit(jax.vmap(lambda m, b: dist_features(m[0], m[1], b[1], b[5], num)))
+
+    def terms_of(f):
+        own = pl.player_evidence(f, params.evidence)
+        t = energy_terms(f, num, ordered=True, span=params.smooth_span, evidence=own,
+                         pair_normalise=params.pair_normalise)
+        x0 = pl.initial_labels(f, params.init, num.init_threshold, own)
+        return t, x0, own
+
+    terms_j = jax.jit(jax.vmap(terms_of))
+
+    def solve_one(f, t, x0, own, key):
+        staticness = f.sizes if params.static_group == "size" else -own
+        return solve_couplings(t.J, f.player, x0, f.sizes, key, method=params.solver,
+                               max_iter=solve_opts["max_iter"], nonempty=params.nonempty, d=f.d,
+                               staticness=staticness, h=t.h)
+
+    solve_j = jax.jit(jax.vmap(solve_one))
+    ready = jax.block_until_ready
+    rows.append(("association", *best_of(lambda: [ready(assoc(b)) for b in batches], repeats)))
+    matches = [assoc(b) for b in batches]
+    rows.append(("features", *best_of(lambda: [ready(feats_of(m, b)) for m, b in zip(matches, batches)], repeats)))
+    feats = [feats_of(m, b) for m, b in zip(matches, batches)]
+    rows.append(("energy terms", *best_of(lambda: [ready(terms_j(f)) for f in feats], repeats)))
+    terms = [terms_j(f) for f in feats]
+    rows.append(("solver", *best_of(lambda: [ready(solve_j(f, *t, keys)) for f, t in zip(feats, terms)], repeats)))
+    outs = [pl.classify_windows(pl.WindowBatch(*b), angles, num, keys, **static) for b in batches]
+    rows.append(("to host", *best_of(lambda: [tuple(np.asarray(a) for a in o) for o in outs], repeats)))
+    total = (sum(r[1] for r in rows), sum(r[2] for r in rows))
+    fused = best_of(lambda: [ready(pl.classify_windows(pl.WindowBatch(*b), angles, num, keys, **static))
+                             for b in batches], repeats)
+    return rows + [("sum of the stages", *total), ("fused program (classify_windows, all chunks)", *fused)]
 
 
 def main() -> None:
@@ -89,6 +202,8 @@ def main() -> None:
     ap.add_argument("--log", type=Path, default=None,
                     help="the log (default: robotdata1.log in $DYNSLAM_DATA, else in a shared/data folder above)")
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--configs", default="defaults,target,paper",
+                    help="comma-separated: defaults, target, paper (target is skipped where it equals the defaults)")
     ap.add_argument("--skip-numpy", action="store_true")
     args = ap.parse_args()
     if args.log is None:
@@ -101,34 +216,39 @@ def main() -> None:
     from dynslam_jax import Params, classify_log, read_log
 
     log = read_log(args.log)
-    params = Params.paper()
-    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    res, t_cold, warm = timed(lambda: classify_log(log, params), args.repeats)
-    rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    t_warm = float(np.median(warm))
-    print(f"log: {args.log.name}, {log.n_scans} scans x {log.n_beams} beams; paper-faithful: window {params.window}, "
-          f"solver {params.solver}, JAX {jax.__version__} on {jax.devices()[0].platform} ({jax.device_count()} device)")
-    print(f"jax cold (with compilation): {t_cold:.2f} s")
-    print(f"jax warm (median of {args.repeats}): {t_warm:.3f} s = {log.n_scans / t_warm:,.0f} scans/s "
-          f"(min {min(warm):.3f} s, max {max(warm):.3f} s)")
-    print(f"compilation (cold - warm): {t_cold - t_warm:.2f} s")
-    print(f"peak RSS: {rss1:.0f} MiB (after reading the log and importing: {rss0:.0f} MiB)")
-    dyn = (res.labels == 1).sum() / (res.labels >= 0).sum()
-    print(f"dynamic share of returns: {dyn:.4f}")
+    load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
+    print(f"log: {args.log.name}, {log.n_scans} scans x {log.n_beams} beams; JAX {jax.__version__} on "
+          f"{jax.devices()[0].platform} ({jax.device_count()} device), {os.cpu_count()} CPU cores, "
+          f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
+    configs = {"defaults": Params(), "target": Params(**TARGET), "paper": Params.paper()}
+    chosen = [c.strip() for c in args.configs.split(",") if c.strip()]
+    if "target" in chosen and "defaults" in chosen and configs["target"] == configs["defaults"]:
+        chosen.remove("target")
+    results = {}
+    for name in chosen:
+        params = configs[name]
+        res, cold, warm, cpu = timed(lambda: classify_log(log, params), args.repeats)
+        results[name] = res
+        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        dyn = (res.labels == 1).sum() / (res.labels >= 0).sum()
+        print(f"\n== {name}: association {params.association}, poses {params.pose_refinement}, solver "
+              f"{params.solver}, window {params.window} {params.window_placement}, chunk {params.chunk_windows}")
+        print(f"cold (first call, with compilation): {cold:.2f} s")
+        print(f"warm: best {min(warm):.3f} s, median {np.median(warm):.3f} s = {log.n_scans / min(warm):,.0f} scans/s; "
+              f"CPU best {min(cpu):.3f} s")
+        print(f"dynamic share of returns {dyn:.4f}; peak RSS so far {rss:.0f} MiB")
+        print(f"{'stage':46s} {'wall s':>8s} {'CPU s':>8s}")
+        for stage, wall, c in stage_profile(log, params, args.repeats):
+            print(f"{stage:46s} {wall:8.3f} {c:8.3f}")
     if not args.skip_numpy:
+        params = configs["paper"]
         t0 = time.perf_counter()
         ref = numpy_classify(log, params)
         t_np = time.perf_counter() - t0
-        agree = (ref == res.labels).mean()
-        print(f"numpy (one window at a time): {t_np:.2f} s = {log.n_scans / t_np:,.0f} scans/s")
-        print(f"speed-up jax warm vs numpy: {t_np / t_warm:.0f}x; labels agree on {agree:.5f} of beams")
-    defaults = Params()
-    dres, d_cold, d_warm = timed(lambda: classify_log(log, defaults), args.repeats)
-    dw = float(np.median(d_warm))
-    ddyn = (dres.labels == 1).sum() / (dres.labels >= 0).sum()
-    print(f"defaults (association {defaults.association}, solver {defaults.solver}): cold {d_cold:.2f} s, "
-          f"warm {dw:.3f} s = {log.n_scans / dw:,.0f} scans/s; dynamic share {ddyn:.4f}; "
-          f"peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
+        print(f"\nnumpy, paper-faithful (one window at a time): {t_np:.2f} s = {log.n_scans / t_np:,.0f} scans/s")
+        if "paper" in results:
+            agree = (ref == results["paper"].labels).mean()
+            print(f"labels agree with jax paper-faithful on {agree:.5f} of beams")
 
 
 if __name__ == "__main__":
