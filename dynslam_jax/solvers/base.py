@@ -138,7 +138,10 @@ def finish(J, mask, sizes, x, iterations, status, h=None) -> SolveResult:
     mean0 = jnp.where(n0 > 0, jnp.sum(jnp.where(in0, sizes, 0.0)) / jnp.maximum(n0, 1.0), -jnp.inf)
     swap = mean1 > mean0
     if h is not None:
-        tol = 1e-6 * (jnp.sum(jnp.abs(h)) + 0.5 * jnp.sum(jnp.abs(J))) + 1e-30
+        # max(J, -J) = |J| (the sign of a zero aside, which no sum of magnitudes sees): a second
+        # expression of it, so that XLA does not materialise |J| (n, n) to share it with the
+        # solvers' row sums of |J|, and fuses each into its own reduction
+        tol = 1e-6 * (jnp.sum(jnp.abs(h)) + 0.5 * jnp.sum(jnp.maximum(J, -J))) + 1e-30
         swap = swap & (swap_delta(x, mask, h) <= tol)
     x = jnp.where(swap & mask, 1 - x, x).astype(jnp.int8)
     return SolveResult(
