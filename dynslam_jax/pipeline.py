@@ -120,8 +120,10 @@ def _classify_chunk(batch: WindowBatch, angles, num: NumericParams, keys, static
     assoc = {k: static.pop(k) for k in _ASSOC}
 
     feats = jax.vmap(lambda row: window_features_for(row, angles, num, **assoc))(tuple(batch))
-    # Keep the features a materialised input of the solver: fused into the solver's loop,
-    # XLA recomputes pieces of them at every step (several times slower on CPU).
+    # (Meant to keep the features a materialised input of the solver. XLA's CPU compiler now
+    # drops the barrier before fusion, so it no longer does that -- see core/_materialise.py for
+    # what does -- but the compiled program differs without it, so it stays: the labels are
+    # those of this program.)
     feats = jax.lax.optimization_barrier(feats)
     return jax.vmap(lambda f, valid, key: label_window(f, valid, num, key, **static))(feats, batch[1], keys)
 
