@@ -13,15 +13,19 @@ from dynslam_jax.core.energy import couplings, scan_neighbours
 from dynslam_jax.core.projective import local_match, to_companion
 from dynslam_jax.solvers.base import first_argmax, first_argmin
 
-VALUES = st.sampled_from([-1.0, -0.0, 0.0, 0.5, 1.0, 2.0, np.inf, -np.inf, np.nan])
+VALUES = [-1.0, -0.0, 0.0, 0.5, 1.0, 2.0, np.inf, -np.inf, np.nan]
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.lists(VALUES, min_size=1, max_size=12))
+@given(st.lists(st.sampled_from(VALUES), min_size=16, max_size=16))
 def test_first_argmax_and_argmin_are_jnps(values):
+    # one length: one compilation for every example (ties, infinities, NaN, signed zeros)
     v = jnp.asarray(np.array(values, np.float32))
-    assert int(first_argmax(v)) == int(jnp.argmax(v))
-    assert int(first_argmin(v)) == int(jnp.argmin(v))
+    assert int(_argmax(v)) == int(jnp.argmax(v))
+    assert int(_argmin(v)) == int(jnp.argmin(v))
+
+
+_argmax, _argmin = jax.jit(first_argmax), jax.jit(first_argmin)
 
 
 def test_first_argmax_vmapped_and_jitted():
