@@ -689,7 +689,8 @@ def sweep_command(
     truth: list[Path] = typer.Option([], "--truth", help="True labels .npz of each log, in order (default: <stem>.truth.npz beside the log, if there)."),
     config: Optional[Path] = typer.Option(None, "--config", "-c", help="JSON or TOML file of the other parameters."),
     set_: list[str] = typer.Option([], "--set", help="Other parameter NAME=VALUE (repeatable), e.g. window=10."),
-    list_: bool = typer.Option(False, "--list", help="List the numeric parameters (default, unit) and exit."),
+    list_: bool = typer.Option(False, "--list", help="List the numeric parameters (default, unit; inert ones "
+                                                     "for --config/--set marked) and exit."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
     """Classify logs over a grid of numeric parameters in one compiled program.
@@ -712,11 +713,18 @@ def sweep_command(
     from .config import Params
     from .errors import DynslamError, InputError
     from .io import read_labels, read_log
-    from .sweep import TUNE_ONLY, numeric_parameters, parse_grid, sweep_logs, write_sweep
+    from .sweep import numeric_parameters, parse_grid, sweep_logs, write_sweep
 
     if list_:
+        try:
+            base = _params(config, {})
+            if set_:
+                base = Params.from_dict({**base.to_dict(), **_key_values(set_)}, source="--set")
+        except DynslamError as err:
+            _fail(str(err))
+        inert = base.inert()
         for name, default, unit, doc in numeric_parameters():
-            note = "  [dynslam tune only: no effect on classify]" if name in TUNE_ONLY else ""
+            note = f"  [inert: {inert[name]}]" if name in inert else ""
             typer.echo(f"{name} = {default!r} ({unit}){note}  {doc}")
         return
     if not logs or output is None or not grid:
@@ -772,13 +780,13 @@ def tune(
     output: Path = typer.Option(..., "--output", "-o", help="JSON config to write (for dynslam classify --config)."),
     scenes: str = typer.Option("", help="Training scene families, comma separated (default: every family of "
                                         "dynslam simulate --list)."),
-    seeds: str = typer.Option("1,2", help="Training seeds, comma separated (keep 11 and up for held-back scoring)."),
+    seeds: str = typer.Option("1,2,3", help="Training seeds, comma separated (keep 11 and up for held-back scoring)."),
     names: str = typer.Option("", help="Parameters to tune, comma separated (default: those of the start's "
                                        "association; see the README, Tuning)."),
     start: str = typer.Option("defaults", help="Numeric start: 'defaults' (the shipped defaults) or 'paper' "
                                              "(the default pipeline with the paper's values and energy)."),
-    steps: int = typer.Option(200, help="Adam steps."),
-    batch: int = typer.Option(32, help="Windows per step."),
+    steps: int = typer.Option(300, help="Adam steps."),
+    batch: int = typer.Option(32, help="Windows of 180 beams per step (fewer for larger scans)."),
     lr: float = typer.Option(0.1, help="Adam learning rate (on log-parameters)."),
     every: int = typer.Option(2, help="Use every N-th window of each training scene."),
     config: Optional[Path] = typer.Option(None, "--config", "-c", help="Starting parameters (JSON or TOML), "
@@ -790,6 +798,8 @@ def tune(
     A differentiable surrogate of the classifier -- the same features and energy, the solver
     replaced by mean-field marginals with implicit gradients -- is fitted to the true labels with
     Adam. The written config is complete: `dynslam classify --config` runs it as it was tuned.
+    With --start paper and the other options at their defaults this is the run that produced the
+    shipped defaults (experiments/make_defaults.py; about 25 minutes on 2 cores).
 
     [bold]Example[/bold]
 
@@ -918,6 +928,150 @@ def map_command(
     typer.echo("wrote " + ", ".join(str(p) for p in paths))
 
 
+# ------------------------------------------------------------------------------ stream
+
+
+def _set_params(base, items: list[str]):
+    """``base`` with ``--set NAME=VALUE`` overrides, each VALUE read as its field's type."""
+    from .errors import ConfigError
+
+    changes = {}
+    for name, value in _key_values(items).items():
+        if not hasattr(base, name):
+            raise ConfigError(f"--set {name}: unknown parameter (dynslam params lists them)")
+        kind = type(getattr(base, name))
+        if kind is bool:
+            if value.lower() not in ("true", "false", "1", "0"):
+                raise ConfigError(f"--set {name}={value}: expected true or false")
+            changes[name] = value.lower() in ("true", "1")
+            continue
+        try:
+            changes[name] = kind(value)
+        except ValueError:
+            raise ConfigError(f"--set {name}={value}: expected {kind.__name__}") from None
+    return base.replace(**changes)
+
+
+def _ms(seconds) -> str:
+    import numpy as np
+
+    v = np.asarray(seconds) * 1e3
+    if not v.size:
+        return "n/a"
+    return f"mean {v.mean():.1f} ms, p99 {np.percentile(v, 99):.1f} ms, worst {v.max():.1f} ms"
+
+
+@app.command("stream")
+def stream_command(
+    log_path: Path = typer.Argument(..., metavar="IN", help="Log to replay (.log, .txt, .clf, .mcap; whatever "
+                                    "read_log reads).", show_default=False),
+    output: Path = typer.Option(..., "--output", "-o", help="The labelled MCAP (.mcap), written as the labels come."),
+    rate: float = typer.Option(1.0, "--rate", help="Replay speed: 1 the recorded rate, 2 twice as fast, 0 as fast "
+                               "as possible."),
+    map_: bool = typer.Option(False, "--map", help="Register the static beams online (numpy ICP) and publish the "
+                              "occupancy grid on /map."),
+    map_every: int = typer.Option(10, "--map-every", help="With --map: publish the grid every this many scans."),
+    serve: bool = typer.Option(False, "--serve", help="Serve the labelled scans, pose and grid to Foxglove over a "
+                               "WebSocket (needs the live extra: pip install dynslam-jax\\[live])."),
+    host: str = typer.Option("127.0.0.1", "--host", help="With --serve: the address to listen on."),
+    port: int = typer.Option(8765, "--port", help="With --serve: the port (0: any free port)."),
+    wait: float = typer.Option(0.0, "--wait", help="With --serve: wait up to this many seconds for Foxglove to "
+                               "subscribe before the replay starts."),
+    config: Optional[Path] = typer.Option(None, "--config", "-c", help="JSON or TOML file of parameters."),
+    set_: list[str] = typer.Option([], "--set", help="Parameter NAME=VALUE (repeatable; dynslam params lists them)."),
+) -> None:
+    """Replay a log at its recorded rate, label each scan online, write the labels as they come.
+
+    [bold]Examples[/bold]
+
+      dynslam stream robotdata1.log -o r1.stream.mcap                 (at the recorded rate)
+
+      dynslam stream robotdata1.log -o r1.stream.mcap --rate 0        (as fast as possible)
+
+      dynslam stream run.mcap -o run.stream.mcap --set window_placement=past   (no waiting)
+
+      dynslam stream robotdata1.log -o r1.mcap --map --serve --wait 30   (open ws://127.0.0.1:8765 in Foxglove)
+
+    Each scan is labelled as soon as its window is complete: with centred windows (the default)
+    t/2 scans after it, with [cyan]--set window_placement=past[/cyan] at once. The labels are
+    those of [cyan]dynslam classify[/cyan] with the same parameters. The MCAP holds /scan,
+    [cyan]/scan/static[/cyan], [cyan]/scan/dynamic[/cyan] (sensor_msgs/LaserScan, the other beams
+    +inf), /tf, /tf_static and with --map [cyan]/map[/cyan] (nav_msgs/OccupancyGrid); it is
+    written as the labels come, under a temporary name, and appears when the log ends.
+
+    Prints the time per scan (mean, p99, worst), the latency from a scan's arrival to its labels,
+    and whether the work kept up with the laser.
+    """
+    import math
+
+    import numpy as np
+
+    from .config import Params
+    from .errors import DynslamError
+    from .io import read_log
+    from .online import Stream
+    from .online.replay import replay
+
+    if output.suffix.lower() != ".mcap":
+        _fail(f"{output}: the stream's output is an MCAP; expected a name ending in .mcap")
+    if not (math.isfinite(rate) and rate >= 0):
+        _fail(f"--rate {rate}: expected 0 (as fast as possible) or a positive speed-up")
+    if map_every < 1:
+        _fail(f"--map-every {map_every}: expected a positive number of scans")
+    _check_output(output)
+    outputs: list = []
+    ok = False
+    try:
+        params = _set_params(Params.from_file(config) if config else Params(), set_)
+        log = read_log(log_path, max_range_m=params.max_range_m, min_range_m=params.min_range_m,
+                       scan_topic=params.scan_topic, odom_topic=params.odom_topic, odom_frame=params.odom_frame)
+        stream = Stream(params, beam_angles_rad=log.beam_angles_rad, source=str(log_path))
+        from .pipeline import check_length
+        from .online.outputs import McapOutput
+
+        check_length(log.n_scans, params.window, str(log_path))
+        mapper = None
+        if map_:
+            from .online.mapper import OnlineMapper
+
+            mapper = OnlineMapper(log.beam_angles_rad, params)
+        live = None
+        if serve:
+            from .online.live import LiveView
+
+            live = LiveView(log.beam_angles_rad, host=host, port=port)
+            outputs.append(live)
+            typer.echo(f"live view: {live.url} (Foxglove: Open connection, Foxglove WebSocket)")
+        outputs.append(McapOutput(output, log.beam_angles_rad, range_min_m=params.min_range_m,
+                                  range_max_m=params.max_range_m, params_json=params.to_json(), source=str(log_path)))
+        if live is not None and wait > 0 and not live.wait_for_client(wait):
+            typer.echo(f"no client subscribed within {wait:g} s; replaying anyway")
+        compile_s = stream.compile()  # before the laser starts, not while its scans queue up
+        pace = "as fast as possible" if rate == 0 else f"at {rate:g}x the recorded rate"
+        typer.echo(f"{log_path.name}: {log.n_scans} scans x {log.n_beams} beams {pace}; window {params.window} "
+                   f"{params.window_placement}: each scan is labelled {stream.latency_scans} scans after it arrives "
+                   f"(compiled in {compile_s:.1f} s)")
+        stats = replay(log, stream, outputs, rate=rate, mapper=mapper, map_every=map_every, stop=_check_interrupted)
+        ok = True
+    except DynslamError as err:
+        _fail(str(err))
+    finally:
+        for out in outputs:
+            out.close(ok)
+    laser_hz = 1.0 / stats.period_s if stats.period_s > 0 else math.inf
+    typer.echo(f"labelled {log.n_scans} scans in {stats.wall_s:.1f} s ({log.n_scans / stats.wall_s:.0f} scans/s), "
+               f"{stats.dynamic / max(stats.returns, 1):.1%} of returns dynamic -> {output}")
+    typer.echo(f"classification per scan: {_ms(stats.push_s)}")
+    typer.echo(f"all work per scan (labels, {'map, ' if map_ else ''}outputs): {_ms(stats.step_s)}")
+    wait_s = stream.latency_scans * stats.period_s
+    typer.echo(f"latency scan -> labels: {_ms(stats.latency_s)} (the window waits {stream.latency_scans} scans"
+               + (f", {wait_s * 1e3:.0f} ms at this rate)" if rate > 0 else ")"))
+    behind = float(np.max(stats.behind_s(), initial=0.0))
+    judged = "" if rate > 0 else " at the recorded rate"
+    typer.echo(f"kept up with the laser ({laser_hz:.1f} scans/s{judged}): {'yes' if stats.kept_up() else 'no'} "
+               f"(at most {behind * 1e3:.0f} ms behind; a scan every {stats.period_s * 1e3:.0f} ms)")
+
+
 @app.command("eval-traj")
 def eval_traj(
     truth: Path = typer.Argument(..., metavar="TRUTH.tum", help="Reference trajectory (TUM).", show_default=False),
@@ -960,6 +1114,8 @@ PARAM_STAGES = (
     ("reading: how a log's readers pick and clip the data", "max_range_m"),
     ("3D point clouds", "cloud_players"),
     ("windows and association", "window"),
+    ("poses: the log's own scans correct its odometry (before the windows)", "laser_time_offset_s"),
+    ("players", "unmatched"),
     ("features", "delta0_m"),
     ("initial labels", "init"),
     ("energy terms", "pair_weight"),
@@ -994,7 +1150,10 @@ def param_stages() -> list[tuple[str, list[tuple[str, Any, str, str]]]]:
 
 
 @app.command("params")
-def list_params() -> None:
+def list_params(
+    config: Optional[Path] = typer.Option(None, "--config", "-c", help="Judge what is inert for this configuration "
+                                                                        "(JSON or TOML) instead of the defaults."),
+) -> None:
     """List every parameter by stage, with its default and meaning.
 
     [recompiles] marks a parameter whose new value compiles a new program (seconds, once per
@@ -1007,17 +1166,30 @@ def list_params() -> None:
 
       dynslam params | grep -A1 delta0_m
 
+      dynslam params --config paper.json          (which parameters act under that configuration)
+
       dynslam classify run.log -o run.npz --delta0-m 0.05 --window 10      (set any as a flag)
     """
     typer.echo("Every parameter by stage: NAME = DEFAULT, then its meaning. Set them as classify flags "
                "(--delta0-m 0.05), in a --config JSON/TOML file, or with sweep --set NAME=VALUE.")
     typer.echo("Tags: [recompiles] a new value compiles a new program (seconds, once per value); "
                "[sweep] a number the compiled program takes as an array, so dynslam sweep varies it "
-               "without recompiling; untagged: read outside the compiled program.")
+               "without recompiling; untagged: read outside the compiled program; [inert: why] changes "
+               "nothing in this configuration (sweep and tune refuse it).")
+    from .config import Params
+    from .errors import DynslamError
+
+    try:
+        inert = _params(config, {}).inert() if config else Params().inert()
+    except DynslamError as err:
+        _fail(str(err))
+    if config:
+        typer.echo(f"(inert judged for the configuration {config})")
     for heading, rows in param_stages():
         typer.echo(f"\n{heading}")
         for name, default, tag, doc in rows:
-            typer.echo(f"  {name} = {default!r}" + (f"  [{tag}]" if tag else ""))
+            tags = ([tag] if tag else []) + ([f"inert: {inert[name]}"] if name in inert else [])
+            typer.echo(f"  {name} = {default!r}" + "".join(f"  [{t}]" for t in tags))
             typer.echo(f"      {doc}")
 
 

@@ -82,18 +82,19 @@ class Params:
     )
     # --- windows and association -----------------------------------------------------------
     window: int = _field(
-        20, "t: scans compared with each reference scan (forward; backward at the log's end)",
+        20, "t: scans compared with each reference scan (placed by window_placement)",
         static=True,
     )
     window_placement: str = _field(
         "centered",
         "companions of scan k: 'forward', the next t scans (the paper; backward at the log's "
-        "end), or 'centered', t/2 before and t/2 after",
+        "end), 'centered', t/2 before and t/2 after, or 'past', the previous t (causal: no "
+        "waiting for later scans when streaming; forward at the log's start)",
         static=True,
-        choices=("forward", "centered"),
+        choices=("forward", "centered", "past"),
     )
     gate_radius_m: float = _field(
-        1.0, "nearest neighbours farther than this are no match", static=False
+        0.54602, "nearest neighbours farther than this are no match", static=False
     )
     association: str = _field(
         "projective",
@@ -129,8 +130,12 @@ class Params:
         "the log's pose track at stamp - offset (s, or stamp units; `dynslam poses` estimates it)",
         static=True,
     )
+    estimate_time_offset: bool = _field(
+        False, "estimate the laser-odometry time offset of the log from its scans (poses.estimate_time_offset) "
+        "and apply it, on top of laser_time_offset_s, where the turns identify one", static=True,
+    )
     pose_refinement: str = _field(
-        "odometry",
+        "scan_to_scan",
         "'odometry': the log's laser poses; 'scan_to_scan': each increment between consecutive "
         "scans replaced by the one that aligns them (robust point-to-line ICP from the odometry)",
         static=True,
@@ -151,25 +156,25 @@ class Params:
     )
     # --- features --------------------------------------------------------------------------
     delta0_m: float = _field(
-        0.03, "delta: pose-and-range uncertainty at zero distance travelled", static=False
+        0.011046, "delta: pose-and-range uncertainty at zero distance travelled", static=False
     )
     delta_per_m: float = _field(
         0.01, "growth of delta per metre travelled between the two scans (m/m)", static=False
     )
     delta_per_turn: float = _field(
-        0.0, "growth of delta per radian turned between the two scans, per metre of the point's "
+        0.002524, "growth of delta per radian turned between the two scans, per metre of the point's "
         "range (m/(rad m)): heading error grows with the rotation", static=False
     )
     delta_per_range: float = _field(
-        0.01, "projective: growth of delta per metre of the point's range (m/m)", static=False
+        0.001761, "projective: growth of delta per metre of the point's range (m/m)", static=False
     )
     propensity_cap: float = _field(
-        float("inf"), "each companion's |d_i - d_j| in the propensity is clipped to this (multiples "
+        1.89672, "each companion's |d_i - d_j| in the propensity is clipped to this (multiples "
         "of delta; inf: the paper's Eq. 13), so a few outlying companions cannot make two alike "
         "players repel", static=False,
     )
     evidence: str = _field(
-        "mean", "a player's own evidence, thresholded by the start and by the field: the 'mean' "
+        "median", "a player's own evidence, thresholded by the start and by the field: the 'mean' "
         "of its normalised displacements over the observing companions, or their 'median' "
         "(robust to a few outlying companions)", static=True, choices=("mean", "median"),
     )
@@ -188,19 +193,19 @@ class Params:
         choices=("threshold", "paper"),
     )
     init_threshold: float = _field(
-        1.0, "a player starts dynamic if its mean normalised displacement exceeds this",
+        3.708427, "a player starts dynamic if its mean normalised displacement exceeds this",
         static=False,
     )
     # --- energy (core/energy.py: E = pairwise + field + spatial coherence) -----------------
     pair_weight: float = _field(
-        1.0, "weight of the paper's pairwise term (Eq. 12: sizes and propensities)", static=False
+        0.02562, "weight of the paper's pairwise term (Eq. 12: sizes and propensities)", static=False
     )
     pair_normalise: bool = _field(
-        False, "scale the pairwise couplings symmetrically so that every player's pairwise mass is "
+        True, "scale the pairwise couplings symmetrically so that every player's pairwise mass is "
         "the window's coupling scale (Eq. 12 makes a small, noisy player follow the majority)", static=True,
     )
     field_weight: float = _field(
-        0.0,
+        0.017411,
         "weight of the external field, each player's own evidence c_i * clip(init_threshold - "
         "mean_d_i, -field_cap, field_cap) (c_i its share of observing companions), in units of "
         "the window's coupling scale (0: the paper's energy)",
@@ -210,7 +215,7 @@ class Params:
         6.0, "the field's evidence is clipped to +-this many multiples of delta", static=False
     )
     smooth_weight: float = _field(
-        0.0,
+        0.020846,
         "weight of the spatial coherence between neighbouring players on one surface, in units of "
         "the window's coupling scale (0: none, the paper's energy)",
         static=False,
@@ -396,6 +401,49 @@ class Params:
             raise ConfigError(f"parameter solver={self.solver!r}: expected a minimiser, one of {SOLVERS}, "
                               f"or a baseline, one of {BASELINES}")
 
+    # -- what acts -----------------------------------------------------------------------------
+    def inert(self) -> dict[str, str]:
+        """Classifier parameters that change nothing under this configuration, with the reason
+        (``dynslam params`` shows them; ``sweep`` and ``tune`` refuse to vary them). The
+        mapping and input parameters are not judged here (they act outside ``classify``)."""
+        out: dict[str, str] = {}
+
+        def mark(names, why):
+            for n in names:
+                out.setdefault(n, why)
+
+        solver = self.solver
+        uses_start = solver in ("icm", "icm_random", "icm_parallel", "mean_field", "relaxation", "threshold")
+        mark(("mf_temperature", "mf_prior"), "read only by the differentiable surrogate of dynslam tune")
+        if solver not in ("icm", "icm_random"):
+            mark(("max_sweeps",), f"only icm and icm_random count sweeps; solver {solver!r} has its own bound")
+        energy_free = solver in ("threshold", "kmeans")
+        if energy_free:
+            mark(("pair_weight", "pair_normalise", "propensity_cap", "field_weight", "field_cap", "smooth_weight",
+                  "smooth_radius_m", "smooth_per_range", "smooth_contrast", "smooth_span", "nonempty"),
+                 f"baseline {solver!r} does not minimise the energy")
+        if not uses_start:
+            mark(("init",), f"solver {solver!r} does not start from the initial labels")
+        if not uses_start and (self.field_weight == 0 or energy_free) and solver != "threshold":
+            mark(("init_threshold",), f"solver {solver!r} does not start from the threshold and the field is off")
+        if self.field_weight == 0:
+            mark(("field_cap",), "field_weight is 0")
+        if self.smooth_weight == 0:
+            mark(("smooth_radius_m", "smooth_per_range", "smooth_contrast", "smooth_span"), "smooth_weight is 0")
+        if self.pair_weight == 0:
+            mark(("pair_normalise", "propensity_cap"), "pair_weight is 0")
+            if self.static_group != "size":
+                mark(("sigma_min",), "pair_weight is 0 and the static group is not chosen by size")
+        if self.association == "nearest":
+            mark(("search_beams", "edge_max_m", "edge_per_range", "occlusion_margin_m", "align_iterations",
+                  "align_kernel_m", "min_observed", "delta_per_range", "delta_per_turn"),
+                 "association is 'nearest' (these tune the projective association)")
+        if self.align_iterations == 0:
+            mark(("align_kernel_m",), "align_iterations is 0")
+        if self.pose_refinement != "scan_to_scan":
+            mark(("pose_iterations", "pose_kernel_m"), "pose_refinement is not 'scan_to_scan'")
+        return out
+
     # -- views --------------------------------------------------------------------------------
     @classmethod
     def describe(cls) -> list[tuple[str, Any, bool, str]]:
@@ -408,12 +456,16 @@ class Params:
     @classmethod
     def paper(cls, **changes: Any) -> "Params":
         """The paper-faithful configuration (the report's choices where the paper is silent):
-        forward windows, nearest-endpoint association, unmatched beams dynamic, the static
-        group of larger mean size, delta = 5 cm + 1 cm per metre travelled, and the report's
-        sequential single-flip optimiser."""
+        the log's odometry poses, forward windows, nearest-endpoint association, unmatched
+        beams dynamic, delta = 5 cm + 1 cm per metre travelled, the paper's energy (Eq. 12
+        alone: sizes and uncapped propensities, no field, no coherence), the static group of
+        larger mean size, and the report's sequential single-flip optimiser."""
         base = dict(association="nearest", window_placement="forward", static_group="size",
-                    unmatched="dynamic", delta0_m=0.05, delta_per_range=0.0, solver="icm",
-                    pair_weight=1.0, field_weight=0.0, smooth_weight=0.0)
+                    unmatched="dynamic", gate_radius_m=1.0, delta0_m=0.05, delta_per_m=0.01, delta_per_range=0.0,
+                    delta_per_turn=0.0, sigma_min=1e-3, init="threshold", init_threshold=1.0, solver="icm",
+                    pose_refinement="odometry", laser_time_offset_s=0.0, estimate_time_offset=False, evidence="mean",
+                    propensity_cap=float("inf"), pair_normalise=False, pair_weight=1.0, field_weight=0.0,
+                    smooth_weight=0.0)
         return cls(**{**base, **changes})
 
     def numeric(self) -> "NumericParams":

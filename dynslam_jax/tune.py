@@ -86,7 +86,7 @@ TUNABLE: dict[str, str] = {
 #: What ``dynslam tune`` changes by default (the projective pipeline): the uncertainty model,
 #: the evidence's threshold and the weights of the energy's three terms.
 DEFAULT_TUNED = ("delta0_m", "delta_per_range", "delta_per_turn", "gate_radius_m", "init_threshold",
-                 "pair_weight", "field_weight", "smooth_weight", "smooth_radius_m")
+                 "propensity_cap", "pair_weight", "field_weight", "smooth_weight", "smooth_radius_m")
 #: ... and with the nearest-endpoint association (the paper's), whose other terms it lacks.
 PAPER_TUNED = ("gate_radius_m", "delta0_m", "delta_per_m", "sigma_min", "init_threshold")
 
@@ -94,8 +94,9 @@ PAPER_TUNED = ("gate_radius_m", "delta0_m", "delta_per_m", "sigma_min", "init_th
 def paper_start(params: Params | None = None) -> Params:
     """The default pipeline (association, windows, poses, solver) with the paper's numeric
     values: delta 5 cm + 1 cm per metre travelled, no growth with range or turn, 1 m gate,
-    threshold 1, the pairwise term alone (field and coherence at zero). ``dynslam tune --start
-    paper`` starts here."""
+    threshold 1, the pairwise term alone (field and coherence at zero; the propensity keeps the
+    structure's cap, which an uncapped start could not tune). ``dynslam tune --start paper``
+    starts here."""
     base = params or Params()
     ref = Params.paper()
     return base.replace(delta0_m=ref.delta0_m, delta_per_m=ref.delta_per_m, delta_per_range=0.0, delta_per_turn=0.0,
@@ -299,10 +300,13 @@ def _static_part(params: Params) -> Params:
 
 
 def _pad(batch: tuple, chunk: int) -> tuple:
+    """The batch padded (repeating its last window) to ``chunk`` windows or, if it is smaller,
+    to the next power of two (a few shapes, not one per size, and no wasted work)."""
     n = len(batch[0])
-    if n == chunk:
+    size = chunk if n == chunk else min(chunk, 1 << max(n - 1, 0).bit_length())
+    if n == size:
         return batch
-    return tuple(np.concatenate([a, np.repeat(a[-1:], chunk - n, axis=0)]) for a in batch)
+    return tuple(np.concatenate([a, np.repeat(a[-1:], size - n, axis=0)]) for a in batch)
 
 
 def hard_labels(train: TrainWindows, params: Params, *, chunk: int = 64) -> np.ndarray:
@@ -347,7 +351,8 @@ def loss_surface(train: TrainWindows, params: Params, names: tuple[str, str], va
             raise ConfigError(f"parameter {name}: values must be > 0")
         grid[name] = jnp.asarray(np.log(v) if TUNABLE[name] == "log" else v, jnp.float32)
     batch = tuple(jnp.asarray(x) for x in train)
-    losses = jax.jit(lambda g: jax.lax.map(lambda th: batch_loss(th, batch, params, soft), g))(grid)
+    # the batch is an argument, not a constant of the program (XLA would fold its sorts)
+    losses = jax.jit(lambda g, b: jax.lax.map(lambda th: batch_loss(th, b, params, soft), g))(grid, batch)
     return np.asarray(losses).reshape(a.shape)
 
 
@@ -371,6 +376,7 @@ def tune(
     seed: int = 0,
     soft: Softness = Softness(),
     callback=None,
+    average: float = 0.2,
 ) -> TuneResult:
     """Adam on the surrogate's loss over random batches of ``batch`` training windows.
 
@@ -381,17 +387,26 @@ def tune(
     windows of 180 beams; a group of B beams takes batch * (180 / B)^2 (at least 2), the same
     (n x n) work per step. ``names`` default to
     :func:`tuned_names`. ``callback(step, loss, values)`` is called after each step (for
-    progress). Returns the parameters of the last step.
+    progress). Returns the parameters averaged (in the tuner's coordinates) over the last
+    ``average`` share of the steps (Polyak averaging: the batches are small and varied, so single
+    steps jitter); ``average=0`` returns the last step's.
     """
     params = params or Params()
-    groups = [train] if isinstance(train, TrainWindows) else list(train)
-    groups = [g for g in groups if len(g.dist)]
-    if not groups:
-        raise ConfigError("no training windows")
     names = tuple(tuned_names(params) if names is None else names)
     unknown = set(names) - set(TUNABLE)
     if unknown:
         raise ConfigError(f"cannot tune {', '.join(sorted(unknown))}; tunable: {', '.join(TUNABLE)}")
+    # judged at the start the tuner actually uses (a weight at 0 starts from LOG_FLOOR, so what
+    # it switches on is not inert)
+    start = params.replace(**{n: float(v) for n, v in from_theta(to_theta(params, names)).items()})
+    inert = {n: why for n, why in start.inert().items() if n in names and n not in ("mf_temperature", "mf_prior")}
+    if inert:
+        raise ConfigError("cannot tune what changes nothing in this configuration: "
+                          + "; ".join(f"{n} ({why})" for n, why in inert.items()))
+    groups = [train] if isinstance(train, TrainWindows) else list(train)
+    groups = [g for g in groups if len(g.dist)]
+    if not groups:
+        raise ConfigError("no training windows")
     theta = to_theta(params, names)
     opt = optax.adam(lr)
     state = opt.init(theta)
@@ -419,7 +434,11 @@ def tune(
             history[name].append(float(v))
         if callback is not None:
             callback(k, float(loss), {name: v[-1] for name, v in history.items()})
-    final = {name: v[-1] for name, v in history.items()}
+    tail = max(1, int(round(average * steps))) if average > 0 else 1
+    final = {}
+    for name, v in history.items():
+        v = np.asarray(v[-tail:], np.float64)
+        final[name] = float(np.exp(np.mean(np.log(v)))) if TUNABLE[name] == "log" else float(np.mean(v))
     return TuneResult(params.replace(**final), np.array(losses), {k: np.array(v) for k, v in history.items()})
 
 

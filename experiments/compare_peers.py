@@ -33,6 +33,7 @@ experiments/figures/real_before_after.png.
 from __future__ import annotations
 
 import argparse
+import os
 import itertools
 import math
 import tempfile
@@ -49,37 +50,95 @@ from dynslam_jax.sim import SCENES, make_scene
 from dynslam_jax.viz import plot_labels
 
 ROOT = Path(__file__).resolve().parent.parent
-DATA = ROOT.parent / "shared" / "data"
-if not DATA.exists():
-    DATA = Path("/work/shared/data")
+DATA = Path(os.environ.get("DYNSLAM_DATA", ROOT.parent / "shared" / "data"))
 RESULTS = ROOT / "experiments" / "results" / "compare_peers.md"
 FIGURE = ROOT / "experiments" / "figures" / "compare_peers.png"
 REAL_FIGURE = ROOT / "experiments" / "figures" / "real_before_after.png"
 HELD_BACK = (11, 12, 13)
 TUNE_SCENE = ("office", 1)  # a training seed: DUFOMap's settings are chosen here only
-NO_MOVERS = "corridor"
 
 
-def configurations() -> list[tuple[str, Params]]:
-    """(row name, Params): the defaults, the paper, and the chain from one to the other."""
+def static_family(truth_parts) -> bool:
+    """A family without movers (scored by SA)."""
+    return not any((t == 1).any() for t in truth_parts)
+
+
+def headline(sc) -> float:
+    """AA, or SA where there is nothing dynamic to find."""
+    return sc.sa if math.isnan(sc.aa) else sc.aa
+
+
+TRAIN = (1, 2, 3)  # the seeds the defaults and the best single threshold were chosen on
+THRESHOLDS = tuple(float(t) for t in np.round(np.arange(0.5, 4.01, 0.25), 2))
+
+
+def best_threshold(families, seeds=TRAIN) -> tuple[float, float]:
+    """The init_threshold whose labels alone (solver 'threshold', the defaults' features) have
+    the least mean error (1 - AA, SA where a family has no movers) over the families, on the
+    training seeds: (threshold, that mean error)."""
+    from dynslam_jax.tune import hard_labels, scene_windows
+
+    base = Params(solver="threshold")
+    groups = {f: scene_windows([f], list(seeds), base, every=2) for f in families}
+    best, best_err = THRESHOLDS[0], math.inf
+    for thr in THRESHOLDS:
+        p = base.replace(init_threshold=thr)
+        errs = []
+        for f in families:
+            truth = np.concatenate([g.truth.ravel() for g in groups[f]])
+            pred = np.concatenate([np.where(g.valid, hard_labels(g, p), -1).ravel() for g in groups[f]])
+            sc = score(truth, pred)
+            errs.append(1 - (sc.sa if math.isnan(sc.aa) else sc.aa))
+        if np.mean(errs) < best_err:
+            best, best_err = thr, float(np.mean(errs))
+    return best, best_err
+
+
+def configurations(threshold: float | None = None) -> list[tuple[str, Params]]:
+    """(row name, Params): the defaults; what the energy adds (its start alone, the best single
+    threshold, each term alone and together); the pose step; the paper; the chain from the
+    paper to the defaults."""
+    d = Params()
+    rows = [("dynslam-jax defaults", d),
+            ("threshold start alone (solver threshold)", d.replace(solver="threshold"))]
+    if threshold is not None:
+        rows.append((f"best single threshold on the same features ({threshold:g}, training seeds)",
+                     d.replace(solver="threshold", init_threshold=threshold)))
+    rows += [
+        ("paper's pairwise term alone", d.replace(field_weight=0.0, smooth_weight=0.0)),
+        ("  pairwise + field", d.replace(smooth_weight=0.0)),
+        ("  pairwise + coherence", d.replace(field_weight=0.0)),
+        ("  field + coherence, no pairwise term", d.replace(pair_weight=0.0)),
+        ("  all three, pairwise not normalised", d.replace(pair_normalise=False)),
+        ("defaults with the log's odometry poses", d.replace(pose_refinement="odometry")),
+        ("defaults + the estimated time offset", d.replace(estimate_time_offset=True)),
+        ("defaults without delta growing with the turn", d.replace(delta_per_turn=0.0)),
+        ("defaults with the mean as evidence", d.replace(evidence="mean")),
+        ("defaults with in-window alignment (align_iterations=2)", d.replace(align_iterations=2)),
+    ]
     chain = [
         ("paper + projective association", dict(association="projective")),
         ("  + centered windows", dict(window_placement="centered")),
         ("  + displacement static rule", dict(static_group="displacement")),
         ("  + unmatched static", dict(unmatched="static")),
-        ("  + delta0 3 cm, +1 cm per m of range", dict(delta0_m=0.03, delta_per_range=0.01)),
-        ("  + solver seeded (= defaults)", dict(solver="seeded")),
+        ("  + solver seeded", dict(solver="seeded")),
+        ("  + scan-to-scan poses", dict(pose_refinement="scan_to_scan")),
+        ("  + robust evidence and propensity (median, cap)", dict(evidence="median", propensity_cap=d.propensity_cap)),
+        ("  + normalised pairwise term", dict(pair_normalise=True)),
+        ("  + tuned values: delta, field, coherence (= defaults)",
+         {n: getattr(d, n) for n in ("delta0_m", "delta_per_m", "delta_per_range", "delta_per_turn", "gate_radius_m",
+                                     "sigma_min", "init_threshold", "pair_weight", "field_weight", "field_cap",
+                                     "smooth_weight", "smooth_radius_m", "smooth_per_range", "smooth_contrast")}),
     ]
-    rows = [("dynslam-jax defaults", Params()), ("paper-faithful (Params.paper())", Params.paper())]
+    rows.append(("paper-faithful (Params.paper())", Params.paper()))
     changes: dict = {}
     for name, step in chain:
         changes = {**changes, **step}
         rows.append((name, Params.paper(**changes)))
     # The chain must end exactly at the defaults, or the ablation does not explain them.
-    if rows[-1][1] != Params():
-        diff = {k: v for k, v in Params().to_dict().items() if rows[-1][1].to_dict()[k] != v}
+    if rows[-1][1] != d:
+        diff = {k: v for k, v in d.to_dict().items() if rows[-1][1].to_dict()[k] != v}
         raise AssertionError(f"the ablation chain does not end at the defaults; still differs in {diff}")
-    rows.append(("defaults + align_iterations=2", Params(align_iterations=2)))
     return rows
 
 
@@ -133,7 +192,9 @@ def main(argv=None) -> None:
     families = list(SCENES)
     t_start = time.perf_counter()
 
-    methods: list[tuple[str, object]] = [(name, p) for name, p in configurations()]
+    thr, thr_err = best_threshold(families, TRAIN[:1] if args.quick else TRAIN)
+    print(f"best single threshold on the training seeds: {thr:g} (mean error {thr_err:.4f})", flush=True)
+    methods: list[tuple[str, object]] = [(name, p) for name, p in configurations(thr)]
     notes = []
     if dufomap_available():
         best, best_aa, n_grid, t_grid = tune_dufomap(args.quick)
@@ -169,25 +230,29 @@ def main(argv=None) -> None:
     for fam in families:
         for seed in seeds:
             scene = make_scene(fam, seed)
-            truths[fam].append(scene.truth)
+            truths[fam].append(scene.truth.ravel())  # scenes of one family may differ in beams
             n_scenes += 1
             for name, m in methods:
                 t0 = time.perf_counter()
                 labels = run(m, scene.log)
                 seconds[name] += time.perf_counter() - t0
-                preds[name][fam].append(labels)
+                preds[name][fam].append(labels.ravel())
         print(f"{fam}: done ({time.perf_counter() - t_start:.0f} s)", flush=True)
 
     scores = {name: {f: score(np.concatenate(truths[f]), np.concatenate(preds[name][f])) for f in families}
               for name, _ in methods}
 
+    static = {f for f in families if static_family(truths[f])}
     lines = [f"Held-back seeds {', '.join(map(str, seeds))} of every family, odometry poses; beams pooled per family.",
-             "", "AA per family (corridor has no movers: SA); time per 120-scan scene.", ""]
-    header = "| method | " + " | ".join(f"{f} (SA)" if f == NO_MOVERS else f for f in families) + " | s / scene |"
-    lines += [header, "|" + "---|" * (len(families) + 2)]
+             "", "AA per family (SA for the families without movers); the mean error 1 - AA over the families with "
+             "movers; seconds per scene (120-150 scans).", ""]
+    header = ("| method | " + " | ".join(f"{f} (SA)" if f in static else f for f in families)
+              + " | mean error, movers | s / scene |")
+    lines += [header, "|" + "---|" * (len(families) + 3)]
     for name, _ in methods:
-        cells = [fmt(scores[name][f].sa if f == NO_MOVERS else scores[name][f].aa) for f in families]
-        lines.append(f"| {name.strip()} | " + " | ".join(cells) + f" | {seconds[name] / n_scenes:.2f} |")
+        cells = [fmt(headline(scores[name][f])) for f in families]
+        err = np.mean([1 - scores[name][f].aa for f in families if f not in static])
+        lines.append(f"| {name.strip()} | " + " | ".join(cells) + f" | {err:.4f} | {seconds[name] / n_scenes:.2f} |")
     lines += ["", "SA / DA / F1 per family.", ""]
     lines += ["| method | " + " | ".join(families) + " |", "|" + "---|" * (len(families) + 1)]
     for name, _ in methods:
@@ -212,7 +277,7 @@ def main(argv=None) -> None:
         lines += ["", f"Picture: robotdata1.log scans {stretch.start}-{stretch.stop - 1} "
                   f"({REAL_FIGURE.relative_to(ROOT)})."]
 
-    figure(families, methods, scores)
+    figure(families, methods, scores, static)
     lines += ["", f"Total run time {time.perf_counter() - t_start:.0f} s."]
     text = "\n".join(lines)
     print(text)
@@ -253,26 +318,31 @@ def real_before_after(log, paper: np.ndarray, defaults: np.ndarray) -> slice:
     return stretch
 
 
-def figure(families, methods, scores) -> None:
+FIGURE_ROWS = ("dynslam-jax defaults", "threshold start alone", "best single threshold", "paper's pairwise term alone",
+               "paper-faithful", "DUFOMap", "naive")
+
+
+def figure(families, methods, scores, static) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(14, 5))
+    methods = [(n, m) for n, m in methods if n.strip().startswith(FIGURE_ROWS)]
+    fig, ax = plt.subplots(figsize=(15, 5))
     width = 0.8 / len(methods)
     x = np.arange(len(families))
     cmap = plt.get_cmap("tab20")
     for i, (name, _) in enumerate(methods):
-        vals = [scores[name][f].sa if f == NO_MOVERS else scores[name][f].aa for f in families]
+        vals = [headline(scores[name][f]) for f in families]
         vals = [0.0 if math.isnan(v) else v for v in vals]
         ax.bar(x - 0.4 + (i + 0.5) * width, vals, width, label=name.strip(), color=cmap(i))
     ax.axhline(0.95, color="k", lw=0.8, ls="--")
-    ax.set_xticks(x, [f"{f} (SA)" if f == NO_MOVERS else f for f in families])
+    ax.set_xticks(x, [f"{f} (SA)" if f in static else f for f in families], rotation=20)
     ax.set_ylabel("AA (corridor: SA)")
     ax.set_ylim(0, 1.02)
     ax.set_title("Per-beam accuracy on held-back scenes, odometry poses")
-    ax.legend(fontsize=7, ncol=2, loc="lower left")
+    ax.legend(fontsize=7, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.12), frameon=False)
     fig.tight_layout()
     FIGURE.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(FIGURE, dpi=110)

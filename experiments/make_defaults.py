@@ -14,7 +14,8 @@ evaluations (``STEPS x BATCH``):
   runs with the same settings;
 * random search: configurations drawn log-uniformly in RANGES, each scored by the hard classifier's
   AA (pooled, every family) on ``EVAL_WINDOWS`` random training windows;
-* grid: the same on a grid of GRID_LEVELS values per tuned parameter (its size x windows = budget).
+* grid: the same on a grid of the same number of values of each of GRID_NAMES (as many as the
+  budget allows at GRID_WINDOWS windows a point), the others at the start.
 
 Each result is then scored by the hard classifier on the held-back seeds HELD of every family
 (beams pooled per family; AA, SA where a family has no movers). The gradient result is written to
@@ -48,10 +49,11 @@ EVAL_WINDOWS = 64
 #: search ranges (log-uniform; init_threshold uniform) for the random search and the grid
 RANGES = {
     "delta0_m": (0.01, 0.2), "delta_per_range": (1e-3, 0.05), "delta_per_turn": (1e-3, 0.5),
-    "gate_radius_m": (0.2, 2.0), "init_threshold": (0.5, 3.0), "pair_weight": (0.01, 3.0),
+    "gate_radius_m": (0.2, 2.0), "init_threshold": (0.5, 3.0), "propensity_cap": (0.5, 20.0), "pair_weight": (0.01, 3.0),
     "field_weight": (0.01, 10.0), "smooth_weight": (0.01, 10.0), "smooth_radius_m": (0.02, 0.5),
 }
-GRID_LEVELS = 2
+GRID_NAMES = ("delta0_m", "init_threshold", "field_weight", "smooth_weight")  # the grid's axes (others at the start)
+GRID_WINDOWS = 16  # windows per grid point; the levels per axis follow from the budget (5 at the full one)
 
 
 def structure() -> Params:
@@ -95,18 +97,19 @@ def random_search(groups, start: Params, budget: int, rng) -> tuple[Params, floa
 
 
 def grid_search(groups, start: Params, budget: int, rng) -> tuple[Params, float, int]:
+    levels = max(2, int((budget / GRID_WINDOWS) ** (1.0 / len(GRID_NAMES)) + 1e-9))
     axes = []
-    for name in DEFAULT_TUNED:
+    for name in GRID_NAMES:
         lo, hi = RANGES[name]
         if name == "init_threshold":
-            axes.append(np.linspace(lo, hi, GRID_LEVELS + 2)[1:-1])
+            axes.append(np.linspace(lo, hi, levels + 2)[1:-1])
         else:
-            axes.append(np.exp(np.linspace(math.log(lo), math.log(hi), GRID_LEVELS + 2)[1:-1]))
+            axes.append(np.exp(np.linspace(math.log(lo), math.log(hi), levels + 2)[1:-1]))
     points = list(itertools.product(*axes))
     per = max(1, budget // len(points))
     best, best_aa = start, -1.0
     for pt in points:
-        p = start.replace(**{n: float(v) for n, v in zip(DEFAULT_TUNED, pt)})
+        p = start.replace(**{n: float(v) for n, v in zip(GRID_NAMES, pt)})
         aa = hard_aa(subsample(groups, per, rng), p)
         if aa > best_aa:
             best, best_aa = p, aa
@@ -127,22 +130,35 @@ def held_back(configs: dict[str, Params], seeds, families) -> dict:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true", help="a smoke run: 20 steps, seed 1 to train, 11 to score")
+    ap.add_argument("--quick", action="store_true", help="a smoke run: 10 steps of 8 windows, seed 1 to train, 11 to score")
+    ap.add_argument("--resume", action="store_true", help="reuse the gradient result of an earlier run "
+                                                          "(experiments/results/gradient.json) and redo the rest")
     args = ap.parse_args(argv)
-    steps, train_seeds, held = (20, (1,), (11,)) if args.quick else (STEPS, TRAIN, HELD)
+    steps, train_seeds, held = (10, (1,), (11,)) if args.quick else (STEPS, TRAIN, HELD)
+    batch = 8 if args.quick else BATCH
     families = list(SCENES)
     t0 = time.perf_counter()
     start = paper_start(structure())
     groups = scene_windows(families, list(train_seeds), start, every=EVERY)
     n_train = sum(len(g.dist) for g in groups)
     print(f"{n_train} training windows in {len(groups)} shape groups ({time.perf_counter() - t0:.0f} s)", flush=True)
-    budget = steps * BATCH
+    budget = steps * batch
     rng = np.random.default_rng(0)
 
     t = time.perf_counter()
-    res = tune(groups, start, names=DEFAULT_TUNED, steps=steps, batch=BATCH, lr=LR, seed=0,
-               callback=lambda k, loss, v: print(f"  step {k + 1} loss {loss:.4f}", flush=True)
-               if (k + 1) % max(steps // 10, 1) == 0 else None)
+    checkpoint = RESULTS / ("gradient_quick.json" if args.quick else "gradient.json")
+    if args.resume and checkpoint.exists():
+        saved = json.loads(checkpoint.read_text())
+        tuned = start.replace(**saved["values"])
+        print(f"gradient result read from {checkpoint} (--resume)", flush=True)
+    else:
+        res = tune(groups, start, names=DEFAULT_TUNED, steps=steps, batch=batch, lr=LR, seed=0,
+                   callback=lambda k, loss, v: print(f"  step {k + 1} loss {loss:.4f}", flush=True)
+                   if (k + 1) % max(steps // 10, 1) == 0 else None)
+        tuned = res.params
+        RESULTS.mkdir(parents=True, exist_ok=True)
+        checkpoint.write_text(json.dumps({"values": {n: float(getattr(tuned, n)) for n in DEFAULT_TUNED},
+                                          "losses": [float(x) for x in res.losses]}, indent=1) + "\n")
     t_grad = time.perf_counter() - t
     t = time.perf_counter()
     rand, rand_aa, n_rand = random_search(groups, start, budget, rng)
@@ -153,7 +169,7 @@ def main(argv=None) -> None:
     print(f"gradient {t_grad:.0f} s, random search ({n_rand} configs) {t_rand:.0f} s, grid ({n_grid} points) "
           f"{t_grid:.0f} s", flush=True)
 
-    configs = {"start (paper values)": start, "gradient (shipped)": res.params,
+    configs = {"start (paper values)": start, "gradient (shipped)": tuned,
                f"random search ({n_rand} x {EVAL_WINDOWS} windows)": rand,
                f"grid ({n_grid} x {max(1, budget // n_grid)} windows)": grid}
     if not args.quick:
@@ -161,7 +177,7 @@ def main(argv=None) -> None:
     scores = held_back(configs, held, families)
 
     lines = [f"Training: seeds {', '.join(map(str, train_seeds))} of every family, every {EVERY}th window "
-             f"({n_train} windows); budget {budget} window evaluations ({steps} Adam steps x {BATCH}). "
+             f"({n_train} windows); budget {budget} window evaluations ({steps} Adam steps x {batch}). "
              f"Held-back seeds {', '.join(map(str, held))}; AA per family (SA where a family has no movers).", ""]
     lines += ["| configuration | " + " | ".join(families) + " | mean error (movers) |",
               "|" + "---|" * (len(families) + 2)]
@@ -176,7 +192,7 @@ def main(argv=None) -> None:
         lines.append(f"| {name} | " + " | ".join(cells) + f" | {np.mean(errs):.4f} |")
     lines += ["", "Tuned values (start -> gradient / random / grid):", ""]
     for n in DEFAULT_TUNED:
-        lines.append(f"- {n}: {getattr(start, n):.4g} -> {getattr(res.params, n):.4g} / {getattr(rand, n):.4g} / "
+        lines.append(f"- {n}: {getattr(start, n):.4g} -> {getattr(tuned, n):.4g} / {getattr(rand, n):.4g} / "
                      f"{getattr(grid, n):.4g}")
     lines += ["", f"Training-window AA of the searches' best: random {rand_aa:.4f}, grid {grid_aa:.4f}.",
               f"Total {time.perf_counter() - t0:.0f} s."]
@@ -185,7 +201,7 @@ def main(argv=None) -> None:
     if not args.quick:
         RESULTS.mkdir(parents=True, exist_ok=True)
         (RESULTS / "defaults.json").write_text(json.dumps(
-            {n: round(float(getattr(res.params, n)), 6) for n in DEFAULT_TUNED}, indent=2, sort_keys=True) + "\n")
+            {n: round(float(getattr(tuned, n)), 6) for n in DEFAULT_TUNED}, indent=2, sort_keys=True) + "\n")
         (RESULTS / "make_defaults.md").write_text(
             "# make_defaults\n\n`PYTHONPATH=. python experiments/make_defaults.py`\n\n" + text + "\n")
 
