@@ -30,7 +30,7 @@ from ..core.energy import energy, flip_gains, swap_delta
 
 __all__ = [
     "SolveResult", "Solver", "Aux", "CONVERGED", "MAX_ITER", "INFEASIBLE", "finish", "REGISTRY",
-    "register", "flip_allowed", "make_nonempty", "n_players",
+    "register", "flip_allowed", "make_nonempty", "n_players", "first_argmax", "first_argmin",
 ]
 
 CONVERGED = 0  #: status: no move of the method lowers the energy any more
@@ -82,6 +82,23 @@ def register(
     REGISTRY[name] = Solver(name, fn, max_n, default_max_iter, doc, kind, needs_d)
 
 
+def first_argmax(v: jnp.ndarray) -> jnp.ndarray:
+    """``jnp.argmax(v)`` of a vector (n,): the first index of the largest value (of the first
+    NaN, if any), as a max and a min over plain reductions: XLA vectorises those, where it runs
+    the (value, index) reduction of argmax element by element (~3x slower on CPU, and the
+    solvers' loops take one per step)."""
+    top = jnp.max(v)
+    hit = (v == top) | (v != v)
+    return jnp.min(jnp.where(hit, jnp.arange(v.shape[0], dtype=jnp.int32), v.shape[0])).astype(jnp.int32)
+
+
+def first_argmin(v: jnp.ndarray) -> jnp.ndarray:
+    """``jnp.argmin(v)`` of a vector (n,) by plain reductions (see :func:`first_argmax`)."""
+    low = jnp.min(v)
+    hit = (v == low) | (v != v)
+    return jnp.min(jnp.where(hit, jnp.arange(v.shape[0], dtype=jnp.int32), v.shape[0])).astype(jnp.int32)
+
+
 def n_players(mask) -> jnp.ndarray:
     return jnp.sum(mask, dtype=jnp.int32)
 
@@ -121,7 +138,10 @@ def finish(J, mask, sizes, x, iterations, status, h=None) -> SolveResult:
     mean0 = jnp.where(n0 > 0, jnp.sum(jnp.where(in0, sizes, 0.0)) / jnp.maximum(n0, 1.0), -jnp.inf)
     swap = mean1 > mean0
     if h is not None:
-        tol = 1e-6 * (jnp.sum(jnp.abs(h)) + 0.5 * jnp.sum(jnp.abs(J))) + 1e-30
+        # max(J, -J) = |J| (the sign of a zero aside, which no sum of magnitudes sees): a second
+        # expression of it, so that XLA does not materialise |J| (n, n) to share it with the
+        # solvers' row sums of |J|, and fuses each into its own reduction
+        tol = 1e-6 * (jnp.sum(jnp.abs(h)) + 0.5 * jnp.sum(jnp.maximum(J, -J))) + 1e-30
         swap = swap & (swap_delta(x, mask, h) <= tol)
     x = jnp.where(swap & mask, 1 - x, x).astype(jnp.int8)
     return SolveResult(
