@@ -4,7 +4,7 @@
     PYTHONPATH=. python experiments/compare_peers.py --quick   # seed 11 only, a tiny DUFOMap grid
 
 Scenes: every family of dynslam_jax.sim.SCENES at its default parameters, seeds 11, 12 and 13
-(never 1 or 2, on which the defaults were chosen). Every method sees the log only: ranges and the
+(never 1-3, on which the defaults and the best single threshold were chosen). Every method sees the log only: ranges and the
 drifting odometry poses (``log.laser_poses``), never the true poses. Scores
 (dynslam_jax.metrics.score) pool the beams of a family's seeds.
 
@@ -187,7 +187,11 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="seed 11 only and a one-point DUFOMap grid (smoke run)")
     ap.add_argument("--no-real", action="store_true", help="skip the real logs")
+    ap.add_argument("--figure-only", action="store_true", help="redraw the figure from the results file")
     args = ap.parse_args(argv)
+    if args.figure_only:
+        figure_from_results()
+        return
     seeds = HELD_BACK[:1] if args.quick else HELD_BACK
     families = list(SCENES)
     t_start = time.perf_counter()
@@ -277,7 +281,7 @@ def main(argv=None) -> None:
         lines += ["", f"Picture: robotdata1.log scans {stretch.start}-{stretch.stop - 1} "
                   f"({REAL_FIGURE.relative_to(ROOT)})."]
 
-    figure(families, methods, scores, static)
+    figure(families, {name: [headline(scores[name][f]) for f in families] for name, _ in methods}, static)
     lines += ["", f"Total run time {time.perf_counter() - t_start:.0f} s."]
     text = "\n".join(lines)
     print(text)
@@ -322,31 +326,46 @@ FIGURE_ROWS = ("dynslam-jax defaults", "threshold start alone", "best single thr
                "paper-faithful", "DUFOMap", "naive")
 
 
-def figure(families, methods, scores, static) -> None:
+def figure(families, values: dict[str, list[float]], static) -> None:
+    """Bars of the headline score (AA; SA without movers) per family for the FIGURE_ROWS."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    methods = [(n, m) for n, m in methods if n.strip().startswith(FIGURE_ROWS)]
-    fig, ax = plt.subplots(figsize=(15, 5))
-    width = 0.8 / len(methods)
+    names = [n for n in values if n.strip().startswith(FIGURE_ROWS)]
+    fig, ax = plt.subplots(figsize=(15, 6))
+    width = 0.8 / len(names)
     x = np.arange(len(families))
     cmap = plt.get_cmap("tab20")
-    for i, (name, _) in enumerate(methods):
-        vals = [headline(scores[name][f]) for f in families]
-        vals = [0.0 if math.isnan(v) else v for v in vals]
+    for i, name in enumerate(names):
+        vals = [0.0 if math.isnan(v) else v for v in values[name]]
         ax.bar(x - 0.4 + (i + 0.5) * width, vals, width, label=name.strip(), color=cmap(i))
     ax.axhline(0.95, color="k", lw=0.8, ls="--")
-    ax.set_xticks(x, [f"{f} (SA)" if f in static else f for f in families], rotation=20)
-    ax.set_ylabel("AA (corridor: SA)")
+    ax.set_xticks(x, [f"{f} (SA)" if f in static else f for f in families], rotation=20, ha="right")
+    ax.set_ylabel("AA (SA for the families without movers)")
     ax.set_ylim(0, 1.02)
     ax.set_title("Per-beam accuracy on held-back scenes, odometry poses")
-    ax.legend(fontsize=7, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.12), frameon=False)
+    ax.legend(fontsize=8, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.2), frameon=False)
     fig.tight_layout()
     FIGURE.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(FIGURE, dpi=110)
+    fig.savefig(FIGURE, dpi=110, bbox_inches="tight")
     plt.close(fig)
+
+
+def figure_from_results() -> None:
+    """Redraw the figure from the AA table of RESULTS (no scoring)."""
+    lines = [ln for ln in RESULTS.read_text().splitlines() if ln.startswith("|")]
+    header = [c.strip() for c in lines[0].strip("|").split("|")]
+    families = [h.removesuffix(" (SA)") for h in header[1:] if h not in ("mean error, movers", "s / scene")]
+    static = {h.removesuffix(" (SA)") for h in header if h.endswith(" (SA)")}
+    values = {}
+    for ln in lines[2:]:
+        cells = [c.strip() for c in ln.strip("|").split("|")]
+        if len(cells) != len(header):
+            break  # the next table
+        values[cells[0]] = [float(c) for c in cells[1:1 + len(families)]]
+    figure(families, values, static)
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from dynslam_jax import LaserLog, Params, classify, classify_log
-from dynslam_jax.core.features import point_features, window_features
+from dynslam_jax.core.features import observed_median, point_features, window_features
 from dynslam_jax.core.windows import gather_windows, window_indices
 from dynslam_jax.io.text import beam_angles
 from dynslam_jax.pipeline import initial_labels
@@ -149,3 +149,23 @@ def test_no_nan_and_every_beam_labelled(real_logs):
         assert np.isin(res.labels, (0, 1, -1)).all()
         assert np.all(np.isfinite(res.energy))
         assert np.all(res.status == 0)
+
+
+def test_observed_median_is_numpys_median_of_the_observing_companions():
+    """Columns of every count from 0 to t, with ties, against np.median; its gradient reaches
+    the one or two entries the median is made of."""
+    rng = np.random.default_rng(3)
+    fn = jax.jit(observed_median)
+    for t, n in [(1, 7), (2, 9), (5, 40), (20, 180)]:
+        d = np.round(rng.random((t, n)) * 6).astype(np.float32) / 6  # many ties
+        observed = rng.random((t, n)) < rng.random(n)[None, :]
+        observed[:, 0] = False  # nobody observes: 0
+        observed[:, 1] = True
+        got = np.asarray(fn(d, observed))
+        want = np.array([np.median(d[observed[:, i], i]) if observed[:, i].any() else 0.0 for i in range(n)])
+        np.testing.assert_array_equal(got, want.astype(np.float32))
+        np.testing.assert_array_equal(np.asarray(jax.jit(lambda x: observed_median(x, None))(d)),
+                                      np.median(d, axis=0).astype(np.float32))
+    d = np.array([[0.1], [0.5], [0.3], [0.9]], np.float32)
+    g = np.asarray(jax.grad(lambda x: observed_median(x, jnp.ones((4, 1), bool))[0])(jnp.asarray(d)))
+    np.testing.assert_allclose(g[:, 0], [0.0, 0.5, 0.5, 0.0])  # median of 4: (0.3 + 0.5) / 2

@@ -87,10 +87,19 @@ def observed_median(d: jnp.ndarray, observed: jnp.ndarray | None) -> jnp.ndarray
     t = d.shape[0]
     if observed is None:
         observed = jnp.ones(d.shape, bool)
-    srt = jnp.sort(jnp.where(observed, d, jnp.inf), axis=0)
+    v = jnp.where(observed, d, jnp.inf)
     cnt = jnp.sum(observed, axis=0, dtype=jnp.int32)
-    lo = jnp.take_along_axis(srt, jnp.clip((cnt - 1) // 2, 0, t - 1)[None, :], axis=0)[0]
-    hi = jnp.take_along_axis(srt, jnp.clip(cnt // 2, 0, t - 1)[None, :], axis=0)[0]
+    # Each entry's rank in its column, ties broken by the companion's index: the position a
+    # stable sort would give it. O(t^2 n) elementwise comparisons, vectorised; XLA's CPU sort
+    # of the (t, n) columns took ~25x longer for t = 20 (a quarter of a whole log's time).
+    idx = jnp.arange(t)
+    before = (v[None, :, :] < v[:, None, :]) | ((v[None, :, :] == v[:, None, :]) & (idx[None, :, None] < idx[:, None, None]))
+    rank = jnp.sum(before, axis=1, dtype=jnp.int32)  # (t, n)
+
+    def kth(k):
+        return jnp.sum(jnp.where(rank == jnp.clip(k, 0, t - 1)[None, :], v, 0.0), axis=0)
+
+    lo, hi = kth((cnt - 1) // 2), kth(cnt // 2)
     return jnp.where(cnt > 0, 0.5 * (lo + hi), 0.0)
 
 
