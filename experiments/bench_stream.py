@@ -58,7 +58,8 @@ def section_real(profile: bool) -> None:
     print(f"\n## 1. robotdata1: {log.n_scans} scans x {log.n_beams} beams, recorded every {laser_s * 1e3:.0f} ms "
           f"(median); pushed as fast as possible")
     for name, params in (("defaults (centred)", Params()), ("past windows", Params(window_placement="past")),
-                         ("defaults + scan_to_scan", Params(pose_refinement="scan_to_scan"))):
+                         ("defaults again (run to run spread)", Params()),
+                         ("defaults with odometry poses", Params(pose_refinement="odometry"))):
         stream = Stream(params, beam_angles_rad=log.beam_angles_rad, source=log.source)
         compile_s = stream.compile()
         prof = cProfile.Profile() if (profile and name.startswith("defaults (")) else None
