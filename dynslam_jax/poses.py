@@ -48,6 +48,9 @@ __all__ = [
 MAX_CORRECTION_M = 0.5
 MAX_CORRECTION_RAD = 0.35
 _CHUNK = 256  # consecutive pairs aligned per compiled call
+# The fewest pairs per call: XLA's CPU code gives a pair the same bits in any chunk of 32 or
+# more (fewer change them by millimetres), so short logs and the stream match long logs.
+MIN_CHUNK = 32
 
 
 class PoseRefinement(NamedTuple):
@@ -82,7 +85,7 @@ def align_consecutive(log: LaserLog, params, *, gap: int = 1, first: np.ndarray 
         return np.zeros((0, 3)), np.zeros((0, 3))
     odo = relative_poses(log.laser_poses, first, (first + gap)[:, None])[:, 0]
     angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
-    chunk = min(_CHUNK, 1 << int(np.ceil(np.log2(len(first)))))  # a few shapes, not one per length
+    chunk = min(_CHUNK, max(MIN_CHUNK, 1 << int(np.ceil(np.log2(len(first))))))  # a few shapes, not one per length
     out = []
     f32 = np.float32
     for start in range(0, len(first), chunk):

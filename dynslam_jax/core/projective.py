@@ -264,12 +264,17 @@ def align_companion(
         r = jnp.where(use, jnp.sum(mt.normal * (qc - mt.foot), axis=-1), 0.0)  # signed point-to-line residual
         w = jnp.where(use, 1.0 / (1.0 + (r / kernel_m) ** 2) ** 2, 0.0)
         # qc moves with the companion pose: qc = R(-th)(q - t). Perturbing the pose by
-        # (dx, dy, dth) in the companion's own frame moves qc by -(dx, dy) - dth * perp(qc).
-        perp = jnp.stack([-qc[:, 1], qc[:, 0]], axis=-1)
-        jac = -jnp.stack([mt.normal[:, 0], mt.normal[:, 1], jnp.sum(mt.normal * perp, axis=-1)], axis=-1)
-        jac = jnp.where(use[:, None], jac, 0.0)
-        H = jnp.einsum("n,ni,nj->ij", w, jac, jac)
-        g = jnp.einsum("n,ni,n->i", w, jac, r)
+        # (dx, dy, dth) in the companion's own frame moves qc by -(dx, dy) - dth * perp(qc),
+        # perp(qc) = (-qc_y, qc_x): the residual's Jacobian has the columns below.
+        nx, ny = mt.normal[:, 0], mt.normal[:, 1]
+        cols = [jnp.where(use, -nx, 0.0), jnp.where(use, -ny, 0.0),
+                jnp.where(use, -(ny * qc[:, 0] - nx * qc[:, 1]), 0.0)]
+        # H = J' W J and g = J' W r as explicit sums over the points: as an einsum (a
+        # dot_general of a 3 x n by an n x 3 matrix per pair) XLA's CPU code ran the whole
+        # step 1.6x slower.
+        wc = [w * c for c in cols]
+        H = jnp.stack([jnp.stack([jnp.sum(wc[i] * cols[j]) for j in range(3)]) for i in range(3)])
+        g = jnp.stack([jnp.sum(wc[i] * r) for i in range(3)])
         damp = 1e-3 * (jnp.trace(H) / 3.0) + 1e-6
         delta = -jnp.linalg.solve(H + damp * jnp.eye(3, dtype=H.dtype), g)
         # compose: new companion pose = pose (+) delta (delta in the companion frame)

@@ -13,9 +13,10 @@ to one scan at a time:
   (a negative offset waits for the pose that comes after);
 * ``pose_refinement='scan_to_scan'`` aligns each new consecutive pair with the compiled
   aligner of :func:`dynslam_jax.poses.align_consecutive`, in a padded chunk of
-  :data:`ALIGN_CHUNK` pairs: XLA's CPU code for a chunk of 16 or more gives each pair the same
-  bits as the batch's chunks of 256 (measured: fewer pairs change the float results, by up to
-  5 mm on robotdata1), and the accepted increments are chained as ``refine_poses`` does;
+  :data:`ALIGN_CHUNK` pairs: XLA's CPU code for a chunk of 32 or more gives each pair the same
+  bits as the batch's chunks of 256 (measured on run_1's first 256 pairs: 32, 64 and 128 give
+  the same bits, 1 to 16 pairs differ by up to 3.4 mm), and the accepted increments are
+  chained as ``refine_poses`` does;
 * each window is gathered as ``gather_windows`` gathers it (the same float64 relative poses
   and path lengths) and labelled by ``pipeline.classify_windows`` with the same static
   options, numeric parameters and key. The batch path's keys are
@@ -50,7 +51,7 @@ from .. import pipeline, poses
 __all__ = ["Stream", "LabelledScan", "stream_log", "ALIGN_CHUNK"]
 
 #: Consecutive pairs per compiled alignment call ('scan_to_scan'; the new pair, padded).
-ALIGN_CHUNK = 16
+ALIGN_CHUNK = poses.MIN_CHUNK
 _KEY_BLOCK = 1024  # window keys made per call
 
 
