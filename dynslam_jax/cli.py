@@ -245,8 +245,8 @@ def _classify_impl(logs: list[Path], output: Path, config: Optional[Path], quiet
         paths, many = expand_logs(logs)
     except DynslamError as err:
         _fail(str(err))
-    if params.unreachable():
-        _fail(params.unreachable())
+    if why := params.unreachable():
+        _fail(why)  # before reading any log
     _check_plot(plot, plot_scans, several=len(paths) > 1 or many)
     if len(paths) > 1 or many:
         if output.exists() and not output.is_dir():

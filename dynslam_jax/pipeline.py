@@ -279,10 +279,16 @@ def _plan(n_scans: int, n_players: int, params: Params, source: str):
     return ref, nbr, mesh, devices, chunk
 
 
+def _check_params(params: Params, n_players: int, *, sweep: bool = False) -> None:
+    """The checks every classification path makes of its parameters (a sweep may cross grid
+    points whose threshold no displacement reaches)."""
+    _check_solver(params, n_players)
+    if not sweep and (why := params.unreachable()):
+        raise ConfigError(why)
+
+
 def _check_log(log: LaserLog, params: Params, *, sweep: bool = False) -> None:
-    _check_solver(params, log.n_beams)
-    if not sweep and params.unreachable():
-        raise ConfigError(params.unreachable())
+    _check_params(params, log.n_beams, sweep=sweep)
     if params.association == "projective":
         steps = np.diff(log.beam_angles_rad)
         if len(steps) and (np.any(steps <= 0) or np.ptp(steps) > 1e-6):
@@ -433,9 +439,7 @@ def classify_cloud_log(
       -1 padding (a cloud with fewer points than players).
     """
     params = params or Params()
-    _check_solver(params, log.n_players)
-    if params.unreachable():
-        raise ConfigError(params.unreachable())
+    _check_params(params, log.n_players)
     ref, nbr, mesh, _, chunk = _plan(log.n_scans, log.n_players, params, log.source)
     num, static = params.numeric(), static_options(params)
 

@@ -29,10 +29,6 @@ from .metrics import score
 
 __all__ = ["Grid", "SweepResult", "parse_grid", "grid_numeric", "numeric_parameters", "sweep_logs", "write_sweep"]
 
-#: Numeric parameters that only the differentiable classifier (``dynslam tune``) reads.
-
-
-
 class Grid(NamedTuple):
     """Axes of a parameter grid."""
 

@@ -250,8 +250,8 @@ def align_companion(
     the odometry, thanks to the damping.
     """
 
-    # Beams without a return may hold any range (inf in ROS logs, a sentinel in text logs);
-    # they are masked, and zeroed so that no inf * 0 turns the normal equations into NaN.
+    # Beams without a return may hold any range (inf in ROS logs, a sentinel in text logs):
+    # zeroed, every term below is finite, so a zero weight drops a point (no inf * 0 = NaN).
     q = jnp.where(q_valid[:, None], q, 0.0)
     ranges = jnp.where(valid, ranges, 0.0)
 
@@ -261,14 +261,13 @@ def align_companion(
                          edge_max_m=edge_max_m, occlusion_margin_m=occlusion_margin_m,
                          edge_per_range=edge_per_range)
         use = mt.is_line & mt.visible & (mt.dist <= gate_m)
-        r = jnp.where(use, jnp.sum(mt.normal * (qc - mt.foot), axis=-1), 0.0)  # signed point-to-line residual
-        w = jnp.where(use, 1.0 / (1.0 + (r / kernel_m) ** 2) ** 2, 0.0)
+        r = jnp.sum(mt.normal * (qc - mt.foot), axis=-1)  # signed point-to-line residual
+        w = jnp.where(use, 1.0 / (1.0 + (r / kernel_m) ** 2) ** 2, 0.0)  # 0 drops a point (all finite)
         # qc moves with the companion pose: qc = R(-th)(q - t). Perturbing the pose by
         # (dx, dy, dth) in the companion's own frame moves qc by -(dx, dy) - dth * perp(qc),
         # perp(qc) = (-qc_y, qc_x): the residual's Jacobian has the columns below.
         nx, ny = mt.normal[:, 0], mt.normal[:, 1]
-        cols = [jnp.where(use, -nx, 0.0), jnp.where(use, -ny, 0.0),
-                jnp.where(use, -(ny * qc[:, 0] - nx * qc[:, 1]), 0.0)]
+        cols = [-nx, -ny, -(ny * qc[:, 0] - nx * qc[:, 1])]
         # H = J' W J and g = J' W r as explicit sums over the points: as an einsum (a
         # dot_general of a 3 x n by an n x 3 matrix per pair) XLA's CPU code ran the whole
         # step 1.6x slower.

@@ -2,6 +2,6 @@
 the replay of a log at its recorded rate, the online mapper, and the outputs of
 ``dynslam stream`` (an MCAP written as labels are produced, a Foxglove live view)."""
 
-from .stream import ALIGN_CHUNK, LabelledScan, Stream, stream_log
+from .stream import LabelledScan, Stream, stream_log
 
-__all__ = ["ALIGN_CHUNK", "LabelledScan", "Stream", "stream_log"]
+__all__ = ["LabelledScan", "Stream", "stream_log"]

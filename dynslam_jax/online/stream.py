@@ -11,10 +11,10 @@ to one scan at a time:
 * the time offset (``laser_time_offset_s``) reads the pose track at stamp - offset with the
   same ``np.unwrap`` and ``np.interp`` arithmetic, from the part of the track that brackets it
   (a negative offset waits for the pose that comes after);
-* ``pose_refinement='scan_to_scan'`` aligns each new consecutive pair with the compiled
-  aligner of :func:`dynslam_jax.poses.align_consecutive`, in a padded chunk of
-  :data:`ALIGN_CHUNK` pairs: XLA's CPU code for a chunk of 32 or more gives each pair the same
-  bits as the batch's chunks of 256 (measured on run_1's first 256 pairs: 32, 64 and 128 give
+* ``pose_refinement='scan_to_scan'`` aligns each new consecutive pair by
+  :func:`dynslam_jax.poses.align_consecutive` on the two scans, which pads its call to
+  :data:`dynslam_jax.poses.MIN_CHUNK` pairs: XLA's CPU code for a chunk of 32 or more gives
+  each pair the same bits as the batch's chunks of 256 (measured on run_1's first 256 pairs: 32, 64 and 128 give
   the same bits, 1 to 16 pairs differ by up to 3.4 mm), and the accepted increments are
   chained as ``refine_poses`` does;
 * each window is gathered as ``gather_windows`` gathers it (the same float64 relative poses
@@ -48,10 +48,8 @@ from ..errors import InputError
 from ..log import LaserLog
 from .. import pipeline, poses
 
-__all__ = ["Stream", "LabelledScan", "stream_log", "ALIGN_CHUNK"]
+__all__ = ["Stream", "LabelledScan", "stream_log"]
 
-#: Consecutive pairs per compiled alignment call ('scan_to_scan'; the new pair, padded).
-ALIGN_CHUNK = poses.MIN_CHUNK
 _KEY_BLOCK = 1024  # window keys made per call
 
 
@@ -326,17 +324,13 @@ class Stream:
         return poses.compose(prev_final, inc)
 
     def _align(self, prev: _Prepared, scan: _Prepared) -> tuple[np.ndarray, np.ndarray]:
-        """(1, 3) aligned and odometry increments of ``scan`` in ``prev``'s frame:
-        ``align_consecutive``'s call for one pair, padded to :data:`ALIGN_CHUNK` pairs."""
-        p, f32 = self.params, np.float32
-        odo = relative_poses(np.stack([prev.pose, scan.pose]), np.array([0]), np.array([[1]]))[:, 0]
-        rep = np.zeros(ALIGN_CHUNK, np.int64)
-        res = poses._align_batch(
-            prev.ranges_m[None][rep], prev.valid[None][rep], scan.ranges_m[None][rep], scan.valid[None][rep],
-            odo[rep].astype(f32), self._angles32, f32(p.pose_kernel_m), f32(p.gate_radius_m), f32(p.edge_max_m),
-            f32(p.edge_per_range), f32(p.occlusion_margin_m), iterations=p.pose_iterations,
-            search_beams=p.search_beams)
-        return np.asarray(res, np.float64)[:1], odo
+        """(1, 3) aligned and odometry increments of ``scan`` in ``prev``'s frame: the batch's
+        ``align_consecutive`` on the two scans (it pads a call to ``poses.MIN_CHUNK`` pairs,
+        so the pair gets the bits it gets in the batch)."""
+        pair = LaserLog(np.stack([prev.ranges_m, scan.ranges_m]), np.stack([prev.valid, scan.valid]),
+                        self.beam_angles_rad, np.stack([prev.pose, scan.pose]), np.array([prev.stamp, scan.stamp]),
+                        self.source)
+        return poses.align_consecutive(pair, self.params)
 
     def _emit(self, final: bool) -> list[LabelledScan]:
         t, out = self.window, []
