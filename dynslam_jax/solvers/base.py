@@ -87,15 +87,17 @@ def first_argmax(v: jnp.ndarray) -> jnp.ndarray:
     NaN, if any), as a max and a min over plain reductions: XLA vectorises those, where it runs
     the (value, index) reduction of argmax element by element (~3x slower on CPU, and the
     solvers' loops take one per step)."""
-    top = jnp.max(v)
-    hit = (v == top) | (v != v)
-    return jnp.min(jnp.where(hit, jnp.arange(v.shape[0], dtype=jnp.int32), v.shape[0])).astype(jnp.int32)
+    return _first_of(v, jnp.max(v))
 
 
 def first_argmin(v: jnp.ndarray) -> jnp.ndarray:
     """``jnp.argmin(v)`` of a vector (n,) by plain reductions (see :func:`first_argmax`)."""
-    low = jnp.min(v)
-    hit = (v == low) | (v != v)
+    return _first_of(v, jnp.min(v))
+
+
+def _first_of(v: jnp.ndarray, extreme: jnp.ndarray) -> jnp.ndarray:
+    """The first index where ``v`` equals ``extreme`` or is NaN."""
+    hit = (v == extreme) | (v != v)
     return jnp.min(jnp.where(hit, jnp.arange(v.shape[0], dtype=jnp.int32), v.shape[0])).astype(jnp.int32)
 
 
