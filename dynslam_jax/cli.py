@@ -730,7 +730,7 @@ def sweep_command(
         try:
             base = _params(config, {})
             if set_:
-                base = Params.from_dict({**base.to_dict(), **_key_values(set_)}, source="--set")
+                base = _set_params(base, set_)
         except DynslamError as err:
             _fail(str(err))
         inert = base.inert()
@@ -747,7 +747,7 @@ def sweep_command(
     try:
         base = _params(config, {})
         if set_:
-            base = Params.from_dict({**base.to_dict(), **_key_values(set_)}, source="--set")
+            base = _set_params(base, set_)
         g = parse_grid(grid, base)
         if truth and len(truth) != len(logs):
             raise InputError(f"{len(truth)} --truth files for {len(logs)} logs; give one per log, in order")
@@ -943,24 +943,11 @@ def map_command(
 
 
 def _set_params(base, items: list[str]):
-    """``base`` with ``--set NAME=VALUE`` overrides, each VALUE read as its field's type."""
-    from .errors import ConfigError
+    """``base`` with ``--set NAME=VALUE`` overrides (each VALUE read as its field's type by
+    ``Params.from_dict``; unknown names get a suggestion)."""
+    from .config import Params
 
-    changes = {}
-    for name, value in _key_values(items).items():
-        if not hasattr(base, name):
-            raise ConfigError(f"--set {name}: unknown parameter (dynslam params lists them)")
-        kind = type(getattr(base, name))
-        if kind is bool:
-            if value.lower() not in ("true", "false", "1", "0"):
-                raise ConfigError(f"--set {name}={value}: expected true or false")
-            changes[name] = value.lower() in ("true", "1")
-            continue
-        try:
-            changes[name] = kind(value)
-        except ValueError:
-            raise ConfigError(f"--set {name}={value}: expected {kind.__name__}") from None
-    return base.replace(**changes)
+    return Params.from_dict({**base.to_dict(), **_key_values(items)}, source="--set")
 
 
 def _ms(seconds) -> str:

@@ -517,6 +517,9 @@ class Params:
         for key, value in data.items():
             kind = type(names[key].default)
             if kind is bool:
+                # JSON and TOML give booleans; the command line (--set) gives words
+                if isinstance(value, str) and value.strip().lower() in ("true", "false"):
+                    value = value.strip().lower() == "true"
                 if not isinstance(value, bool):
                     raise ConfigError(f"{source}: parameter {key}={value!r}: expected true or false")
                 typed[key] = value

@@ -97,6 +97,19 @@ def test_unknown_parameters_get_a_suggestion(tmp_path, room):
     assert not (tmp_path / "o.npz").exists()
 
 
+def test_set_reads_on_off_parameters_as_words():
+    """--set gives strings: every command's --set (sweep, stream) goes through Params.from_dict,
+    which reads true/false for an on/off parameter and refuses anything else."""
+    from dynslam_jax.cli import _set_params
+
+    assert _set_params(Params(), ["pair_normalise=false", "window=7"]).pair_normalise is False
+    assert _set_params(Params(pair_normalise=False), ["pair_normalise=True"]).pair_normalise is True
+    with pytest.raises(ConfigError, match=r"^--set: parameter pair_normalise='maybe': expected true or false$"):
+        _set_params(Params(), ["pair_normalise=maybe"])
+    res = runner.invoke(app, ["sweep", "--list", "--set", "pair_normalise=false"])
+    assert res.exit_code == 0, res.output
+
+
 # ------------------------------------------------------------------------------ progress
 
 
