@@ -789,8 +789,9 @@ def sweep_command(
 @app.command()
 def tune(
     output: Path = typer.Option(..., "--output", "-o", help="JSON config to write (for dynslam classify --config)."),
-    scenes: str = typer.Option("", help="Training scene families, comma separated (default: every family of "
-                                        "dynslam simulate --list)."),
+    scenes: str = typer.Option("", help="Training scene families, comma separated (default: those the shipped "
+                                        "defaults were tuned on, dynslam_jax.tune.TRAIN_SCENES; all: dynslam "
+                                        "simulate --list)."),
     seeds: str = typer.Option("1,2,3", help="Training seeds, comma separated (keep 11 and up for held-back scoring)."),
     names: str = typer.Option("", help="Parameters to tune, comma separated (default: those of the start's "
                                        "association; see the README, Tuning)."),
@@ -821,8 +822,7 @@ def tune(
     from .config import Params
     from .errors import DynslamError
     from .io.atomic import check_writable
-    from .sim import SCENES
-    from .tune import paper_start, scene_windows, tune as run_tune, tuned_names, write_params
+    from .tune import TRAIN_SCENES, paper_start, scene_windows, tune as run_tune, tuned_names, write_params
 
     if steps < 0 or batch < 1 or every < 1 or not (math.isfinite(lr) and lr > 0):
         _fail(f"--steps {steps}, --batch {batch}, --every {every}, --lr {lr:g}: expected steps >= 0, batch >= 1, "
@@ -833,7 +833,7 @@ def tune(
         check_writable(output)
         base = _params(config, {}) if config else (paper_start() if start == "paper" else Params())
         seed_list = [int(s) for s in seeds.split(",") if s.strip()]
-        scene_list = [s.strip() for s in scenes.split(",") if s.strip()] or list(SCENES)
+        scene_list = [s.strip() for s in scenes.split(",") if s.strip()] or list(TRAIN_SCENES)
         name_list = tuple(n.strip() for n in names.split(",") if n.strip()) or tuned_names(base)
         train = scene_windows(scene_list, seed_list, base, every=every)
         n_windows = sum(len(g.dist) for g in train)

@@ -166,6 +166,11 @@ class EvidenceScores(NamedTuple):
     turn_bias: float  # dynamic share in the fastest-turning tenth of the scans / in the rest
     turn_bias_static: float  # the same for pseudo-static beams labelled dynamic (errors while turning)
     turn_bias_log: float  # the same for the pseudo-dynamic beams (how much more the log moves while turning)
+    turn_bias_recall: float  # pseudo-dynamic beams labelled dynamic: share in the fastest-turning tenth / in the
+    #   rest (1: movers are caught as well while turning; with turn_bias_static ~1 the labels' turn
+    #   bias is then the log's own)
+    moving_share: float  # pseudo-dynamic near beams that moved within their own window (``moved``), the
+    #   most a window-based labelling can catch (nan if ``moved`` was not given)
     isolated_share: float  # dynamic beams with no dynamic neighbour beam / dynamic beams
     median_range_dynamic_m: float
     median_range_static_m: float
@@ -215,12 +220,18 @@ def _fast_over_rest(log: LaserLog, hit: np.ndarray, among: np.ndarray, share: fl
     return float(a / b) if b > 0 else float("nan")
 
 
-def evidence_scores(log: LaserLog, labels: np.ndarray, ev: Evidence) -> EvidenceScores:
+def evidence_scores(log: LaserLog, labels: np.ndarray, ev: Evidence, moved: np.ndarray | None = None
+                    ) -> EvidenceScores:
     """Scores of ``labels`` (n_scans, n_beams) against the pseudo-labels ``ev`` of the same log.
 
-    Besides the turn bias of the labels, two that tell errors from movers: the turn bias of
-    the *errors* (pseudo-static beams labelled dynamic) and of the log itself (its pseudo-dynamic
-    beams among the near ones): a robot may really meet more people while it turns."""
+    Besides the turn bias of the labels, three that tell errors from movers: the turn bias of
+    the *errors* (pseudo-static beams labelled dynamic), of the *catches* (pseudo-dynamic beams
+    labelled dynamic, as a share of them) and of the log itself (its pseudo-dynamic beams among
+    the near ones): a robot may really meet more people while it turns.
+
+    ``moved`` (n_scans, n_beams) bool, optional: beams whose own window shows motion (e.g.
+    :func:`dynslam_jax.pipeline.window_evidence` above ``init_threshold``); the share of the
+    pseudo-dynamic beams among them bounds the pseudo-DA of any labelling by those windows."""
     near = ev.near
     dyn = labels == 1
     pd, ps = ev.labels == 1, ev.labels == 0
@@ -234,7 +245,9 @@ def evidence_scores(log: LaserLog, labels: np.ndarray, ev: Evidence) -> Evidence
         dynamic_confirmed=float(pd[dn].mean()) if dn.any() else float("nan"),
         dynamic_share=float(dyn.sum() / max(log.valid.sum(), 1)),
         turn_bias=turn_bias(log, labels), turn_bias_static=_fast_over_rest(log, dyn, ps),
-        turn_bias_log=_fast_over_rest(log, pd, near), isolated_share=isolated_share(labels),
+        turn_bias_log=_fast_over_rest(log, pd, near), turn_bias_recall=_fast_over_rest(log, dyn, pd),
+        moving_share=float(moved[pd & near].mean()) if moved is not None and (pd & near).any() else float("nan"),
+        isolated_share=isolated_share(labels),
         median_range_dynamic_m=float(np.median(r[dyn])) if dyn.any() else float("nan"),
         median_range_static_m=float(np.median(r[stat])) if stat.any() else float("nan"),
         n_pseudo_dynamic=int(pd.sum()), n_pseudo_static=int(ps.sum()), n_dynamic_near=int(dn.sum()),

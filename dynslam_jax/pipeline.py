@@ -26,7 +26,7 @@ __all__ = [
     "Classification", "classify", "classify_log", "classify_cloud_log", "initial_labels",
     "classify_windows", "classify_windows_sweep", "classify_point_windows", "classify_log_sweep",
     "SweepClassification", "chunk_for", "grid_chunk_for", "window_bytes", "window_mesh", "label_window",
-    "static_options",
+    "static_options", "WindowEvidence", "window_evidence",
 ]
 
 
@@ -351,6 +351,47 @@ def classify_log(
 
     out = _run_chunks(len(ref), chunk, seed, run, progress)
     return Classification(*out, params)
+
+
+class WindowEvidence(NamedTuple):
+    """What :func:`window_evidence` returns: each beam's own evidence in its window."""
+
+    evidence: np.ndarray  # (n_scans, n_beams) float32 normalised displacement (Params.evidence), 0 for non-players
+    player: np.ndarray  # (n_scans, n_beams) bool: the beam is a player of its window
+
+
+@partial(jax.jit, static_argnames=("evidence",) + _ASSOC)
+def _window_evidence(batch: WindowBatch, angles, num: NumericParams, *, evidence, **assoc):
+    def one(row):
+        feats = window_features_for(row, angles, num, **assoc)
+        return player_evidence(feats, evidence), feats.player
+
+    return jax.vmap(one)(tuple(batch))
+
+
+def window_evidence(log: LaserLog, params: Params | None = None) -> WindowEvidence:
+    """Each reference beam's own evidence of motion in its window, as :func:`classify_log` forms
+    it (same windows, poses and association; 2D logs): what the start threshold
+    (``init_threshold``) and the field of the energy read. A diagnostic: on a real log it tells
+    whether a beam that other evidence calls dynamic moved *within* its window at all, which no
+    window-based labelling can do without (``experiments/real_logs.py``)."""
+    params = params or Params()
+    _check_log(log, params)
+    ref, nbr, _, _, _ = _plan(log.n_scans, log.n_beams, params, log.source)
+    log = prepare_log(log, params)
+    angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
+    num, static = params.numeric(), static_options(params)
+    assoc = {k: static[k] for k in _ASSOC}
+    chunk = min(params.chunk_windows, len(ref))
+    ev = np.zeros((log.n_scans, log.n_beams), np.float32)
+    player = np.zeros((log.n_scans, log.n_beams), bool)
+    for start in range(0, len(ref), chunk):
+        stop = min(start + chunk, len(ref))
+        batch = gather_windows(log, ref[start:stop], nbr[start:stop], pad_to=chunk)
+        e, pl = _window_evidence(batch, angles, num, evidence=params.evidence, **assoc)
+        ev[ref[start:stop]] = np.asarray(e)[: stop - start]
+        player[ref[start:stop]] = np.asarray(pl)[: stop - start]
+    return WindowEvidence(np.where(player, ev, 0.0).astype(np.float32), player)
 
 
 class SweepClassification(NamedTuple):

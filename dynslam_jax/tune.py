@@ -55,7 +55,7 @@ from .errors import ConfigError
 from .log import LaserLog
 
 __all__ = [
-    "TrainWindows", "Softness", "TUNABLE", "DEFAULT_TUNED", "PAPER_TUNED", "prepare_windows", "concat_windows",
+    "TrainWindows", "Softness", "TUNABLE", "DEFAULT_TUNED", "TRAIN_SCENES", "PAPER_TUNED", "prepare_windows", "concat_windows",
     "soft_dynamic", "scene_windows", "write_params", "batch_loss", "tune", "TuneResult", "to_theta", "from_theta",
     "loss_surface", "agreement", "hard_labels", "tuned_names", "group_windows", "paper_start",
 ]
@@ -87,6 +87,12 @@ TUNABLE: dict[str, str] = {
 #: the evidence's threshold and the weights of the energy's three terms.
 DEFAULT_TUNED = ("delta0_m", "delta_per_range", "delta_per_turn", "gate_radius_m", "init_threshold",
                  "propensity_cap", "pair_weight", "field_weight", "smooth_weight", "smooth_radius_m")
+#: The scene families ``dynslam tune`` (and ``experiments/make_defaults.py``) train on by default: the
+#: families the shipped defaults were tuned on. Families added later (``furnished``,
+#: ``furnished_static``: furniture legs and mixed pixels) stay out, so that the defaults can be
+#: reproduced and those families score them on a kind of scene they never saw.
+TRAIN_SCENES = ("corridor", "crowd", "street", "stop_and_go", "follow", "office", "rooms", "rooms_static", "turning",
+                "turning_static", "hall")
 #: ... and with the nearest-endpoint association (the paper's), whose other terms it lacks.
 PAPER_TUNED = ("gate_radius_m", "delta0_m", "delta_per_m", "sigma_min", "init_threshold")
 

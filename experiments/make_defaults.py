@@ -4,7 +4,8 @@ search and a grid at the same budget of window evaluations as baselines, scored 
     PYTHONPATH=. python experiments/make_defaults.py            # the run whose output ships
     PYTHONPATH=. python experiments/make_defaults.py --quick    # a smoke run (few steps, seed 11)
 
-Training: every family of ``dynslam_jax.sim.SCENES``, seeds TRAIN, every EVERY-th window (windows
+Training: the families of ``dynslam_jax.tune.TRAIN_SCENES`` (every family but the later ``furnished``
+pair, which score the defaults on a kind of scene they never saw), seeds TRAIN, every EVERY-th window (windows
 of different sensors are tuned in groups of one shape). The start is ``tune.paper_start()``: the
 default pipeline's structure (association, windows, poses, solver) with the paper's numeric values
 and the paper's energy (no field, no coherence). Three ways to spend the same budget of window
@@ -36,8 +37,8 @@ import numpy as np
 
 from dynslam_jax import Params, classify_log
 from dynslam_jax.metrics import score
-from dynslam_jax.sim import SCENES, make_scene
-from dynslam_jax.tune import DEFAULT_TUNED, TrainWindows, hard_labels, paper_start, scene_windows, tune
+from dynslam_jax.sim import make_scene
+from dynslam_jax.tune import DEFAULT_TUNED, TRAIN_SCENES, TrainWindows, hard_labels, paper_start, scene_windows, tune
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "experiments" / "results"
@@ -136,7 +137,7 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     steps, train_seeds, held = (10, (1,), (11,)) if args.quick else (STEPS, TRAIN, HELD)
     batch = 8 if args.quick else BATCH
-    families = list(SCENES)
+    families = list(TRAIN_SCENES)
     t0 = time.perf_counter()
     start = paper_start(structure())
     groups = scene_windows(families, list(train_seeds), start, every=EVERY)

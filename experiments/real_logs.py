@@ -12,8 +12,12 @@ pseudo-AA (sqrt of the shares of pseudo-static beams labelled static and of pseu
 beams labelled dynamic), the share of near beams labelled dynamic that are pseudo-dynamic
 ("confirmed"), the turn bias (dynamic share in the tenth of the scans that turn fastest / in the
 rest), the turn bias of the errors (the same for pseudo-static beams labelled dynamic) beside
-the log's own (its pseudo-dynamic beams), the share of dynamic beams with no dynamic neighbour
-beam, and median ranges.
+the log's own (its pseudo-dynamic beams) and of the catches (pseudo-dynamic beams labelled dynamic,
+fast-turning tenth / rest), the share of dynamic beams with no dynamic neighbour beam, and median
+ranges. Per log, the share of its pseudo-dynamic beams that *moved within their own window* (their
+window evidence, ``pipeline.window_evidence`` under the defaults, above ``init_threshold``): the
+rest stood still for the whole window and are beyond any labelling by such windows, which bounds
+pseudo-DA (and, where it is small, the confirmed share).
 
 Trust check (simulated scenes, truth known): the pseudo-labels' precision (pseudo-dynamic beams
 truly dynamic, pseudo-static truly static) and coverage, with the true poses and with the same
@@ -38,6 +42,7 @@ import numpy as np
 from dynslam_jax import Params, classify_log, read_log
 from dynslam_jax.evidence import EvidenceParams, evidence_scores, icp_poses, pseudo_labels
 from dynslam_jax.metrics import score
+from dynslam_jax.pipeline import window_evidence
 from dynslam_jax.sim import SCENES, make_scene
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -144,29 +149,33 @@ def main(argv=None) -> None:
     lines = [f"Pseudo-labels: endpoints within {settings.near_m:g} m; cells of {settings.cell_m:g} m; other scans "
              f"{settings.min_gap_s:g}-{settings.max_gap_s:g} s (stamp units) away; poses from ICP over every return.", "",
              "| log | configuration | dynamic share | pseudo-AA | pseudo SA / DA | confirmed (near dynamic that is "
-             "pseudo-dynamic) | turn bias | turn bias of the errors | isolated dynamic | median range dynamic / "
-             "static [m] |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "pseudo-dynamic) | turn bias | turn bias of the errors | turn bias of the catches | isolated dynamic | "
+             "median range dynamic / static [m] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for path in logs:
         log = read_log(path)
         poses = icp_poses(log)
         ev = pseudo_labels(log, poses, settings)
         n_pd, n_near = int((ev.labels == 1).sum()), int(ev.near.sum())
+        we = window_evidence(log, Params())
+        moved = we.player & (we.evidence > Params().init_threshold)
         for cname, params in configurations():
             labels = classify_log(log, params).labels
-            s = evidence_scores(log, labels, ev)
+            s = evidence_scores(log, labels, ev, moved)
             lines.append(f"| {path.name} | {cname} | {s.dynamic_share:.2%} | {fmt(s.pseudo_aa)} | {fmt(s.pseudo_sa)} / "
                          f"{fmt(s.pseudo_da)} | {fmt(s.dynamic_confirmed)} ({s.n_dynamic_near} beams) | "
-                         f"{fmt(s.turn_bias, 2)} | {fmt(s.turn_bias_static, 2)} | {fmt(s.isolated_share, 2)} | "
+                         f"{fmt(s.turn_bias, 2)} | {fmt(s.turn_bias_static, 2)} | {fmt(s.turn_bias_recall, 2)} | "
+                         f"{fmt(s.isolated_share, 2)} | "
                          f"{fmt(s.median_range_dynamic_m, 1)} / "
                          f"{fmt(s.median_range_static_m, 1)} |")
             if cname == "defaults":
                 stretches = busiest(labels, ev.near)
                 picture(path.stem, log, poses, labels, ev, stretches, FIGURES / f"real_{path.stem}.png")
-        log_bias = evidence_scores(log, labels, ev).turn_bias_log
+        s = evidence_scores(log, labels, ev, moved)
         lines.append(f"| {path.name} | (pseudo-labels) | {n_pd} pseudo-dynamic, {int((ev.labels == 0).sum())} "
                      f"pseudo-static of {n_near} near beams; the log's own turn bias (pseudo-dynamic) "
-                     f"{fmt(log_bias, 2)} | | | | | | | |")
+                     f"{fmt(s.turn_bias_log, 2)}; pseudo-dynamic that moved within their window "
+                     f"{fmt(s.moving_share)} | | | | | | | | |")
         print(f"{path.name}: done ({time.perf_counter() - t0:.0f} s)", flush=True)
     if not args.no_trust:
         movers = [f for f in SCENES if not f.endswith("_static") and f != "corridor"]

@@ -37,7 +37,11 @@ def test_dynslam_tune_runs_make_defaults_by_default():
     assert opts["steps"] == make_defaults.STEPS and opts["batch"] == make_defaults.BATCH
     assert opts["lr"] == make_defaults.LR and opts["every"] == make_defaults.EVERY
     assert [int(s) for s in opts["seeds"].split(",")] == list(make_defaults.TRAIN)
-    assert opts["scenes"] == ""  # every family
+    assert opts["scenes"] == ""  # the default list, which is make_defaults' training families
+    from dynslam_jax.sim import SCENES
+    from dynslam_jax.tune import TRAIN_SCENES
+
+    assert set(TRAIN_SCENES) <= set(SCENES) and "furnished" not in TRAIN_SCENES
 
 
 @pytest.mark.parametrize("family,seed,n_scans", [("turning", 21, 80), ("crowd", 21, 60)])

@@ -50,3 +50,30 @@ def test_turn_bias_and_isolated_share_on_made_up_labels():
     iso = np.zeros((1, 10), np.int8)
     iso[0, [1, 4, 5, 8]] = 1  # two isolated, one pair
     assert isolated_share(iso) == pytest.approx(0.5)
+
+
+def test_window_evidence_is_what_the_start_thresholds():
+    """The diagnostic's per-beam evidence is the classifier's own: above init_threshold exactly
+    where the threshold start labels a player dynamic."""
+    from dynslam_jax import Params, classify_log
+    from dynslam_jax.pipeline import window_evidence
+
+    sc = make_scene("stop_and_go", 2, n_scans=50)
+    params = Params()
+    we = window_evidence(sc.log, params)
+    start = classify_log(sc.log, params.replace(solver="threshold")).labels
+    assert we.player.any() and np.isfinite(we.evidence).all()
+    expected = np.where(sc.log.valid, (we.player & (we.evidence > params.init_threshold)).astype(np.int8), -1)
+    np.testing.assert_array_equal(start, expected)
+    assert (we.evidence[~we.player] == 0).all()
+    assert we.evidence[sc.truth == 1].mean() > 3 * we.evidence[sc.truth == 0].mean()
+
+
+def test_moving_share_and_the_turn_bias_of_the_catches(crowd):
+    sc, ev = crowd
+    pd = (ev.labels == 1) & ev.near
+    s = evidence_scores(sc.log, sc.truth, ev, moved=sc.truth == 1)
+    assert s.moving_share == pytest.approx(float((sc.truth[pd] == 1).mean()))
+    assert np.isnan(evidence_scores(sc.log, sc.truth, ev).moving_share)
+    all_dyn = np.where(sc.log.valid, 1, -1).astype(np.int8)
+    assert evidence_scores(sc.log, all_dyn, ev).turn_bias_recall == pytest.approx(1.0)

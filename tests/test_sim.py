@@ -134,7 +134,7 @@ def test_every_family_builds_and_is_deterministic():
         assert not np.array_equal(a.log.ranges_m, c.log.ranges_m)
         assert np.array_equal(a.log.valid, a.truth >= 0)
         dyn = (a.truth == 1).sum()
-        assert (dyn == 0) == (name in ("corridor", "rooms_static", "turning_static")), name
+        assert (dyn == 0) == (name == "corridor" or name.endswith("_static")), name
 
 
 def test_family_properties():

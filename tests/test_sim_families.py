@@ -19,11 +19,11 @@ from dynslam_jax.sim.building import (
     RouteKnobs, point_box_distance, point_segment_distance, random_building, random_hall, robot_route, walkers,
 )
 from dynslam_jax.sim.raycast import cast_boxes, cast_circles, cast_segments
-from dynslam_jax.sim.scenes import ROOMS_LAYOUT, TURNING_LAYOUT, _drawn_sensor, _stream
+from dynslam_jax.sim.scenes import FURNISHED_LAYOUT, ROOMS_LAYOUT, TURNING_LAYOUT, _drawn_sensor, _stream
 from dynslam_jax.sim.world import LEG_RADIUS_M, _cast_walls, _mover_states
 
 QUIET = OdometryNoise(0.0, 0.0, 0.0, 0.0, 0.0)
-NEW = ("rooms", "rooms_static", "hall", "turning", "turning_static")
+NEW = ("rooms", "rooms_static", "hall", "turning", "turning_static", "furnished", "furnished_static")
 
 
 def _digest(sc) -> str:
@@ -225,7 +225,7 @@ def test_new_families_are_deterministic_and_their_geometry_follows_the_seed():
     def walls(b):
         return {tuple(np.round(s, 3)) for s in b.segments}
 
-    for layout, fam in ((ROOMS_LAYOUT, 7), (TURNING_LAYOUT, 9)):
+    for layout, fam in ((ROOMS_LAYOUT, 7), (TURNING_LAYOUT, 9), (FURNISHED_LAYOUT, 10)):
         sets = [walls(random_building(_stream(s, fam, 0), layout)) for s in range(4)]
         assert all(sets[i] != sets[j] for i in range(4) for j in range(i))
         assert walls(random_building(_stream(1, fam, 0), layout)) == sets[1]
@@ -234,7 +234,7 @@ def test_new_families_are_deterministic_and_their_geometry_follows_the_seed():
 
 
 def test_static_variants_share_the_world_and_the_route():
-    for name in ("rooms", "turning"):
+    for name in ("rooms", "turning", "furnished"):
         full, empty = make_scene(name, 4, n_scans=40), make_scene(f"{name}_static", 4, n_scans=40)
         np.testing.assert_array_equal(full.true_poses, empty.true_poses)
         np.testing.assert_array_equal(full.log.laser_poses, empty.log.laser_poses)
@@ -252,7 +252,7 @@ def test_the_robot_turns_and_the_hall_walls_are_far():
     assert d.min() > 15.0
 
 
-@pytest.mark.parametrize("kind", ["rooms", "turning", "hall"])
+@pytest.mark.parametrize("kind", ["rooms", "turning", "hall", "furnished"])
 def test_people_keep_out_of_walls_furniture_and_the_robot(kind):
     t = np.arange(0.0, 30.0, 0.05)
     for seed in range(4):
@@ -260,12 +260,18 @@ def test_people_keep_out_of_walls_furniture_and_the_robot(kind):
             segs, pillars, boxes, traj, people = random_hall(_stream(seed, 8, 0), RouteKnobs(p_in_place=0.8), 31.0, 5,
                                                              speed_mps=1.1, stop_go_p=0.3)
         else:
-            fam, layout = (7, ROOMS_LAYOUT) if kind == "rooms" else (9, TURNING_LAYOUT)
+            fam, layout = {"rooms": (7, ROOMS_LAYOUT), "turning": (9, TURNING_LAYOUT),
+                           "furnished": (10, FURNISHED_LAYOUT)}[kind]
             b = random_building(_stream(seed, fam, 0), layout)
             traj, entered = robot_route(b, _stream(seed, fam, 1), RouteKnobs(), 31.0)
             people = walkers(b, _stream(seed, fam, 2), 6, traj, entered)
             segs, pillars, boxes = b.segments, b.pillars, b.boxes
             assert b.is_free(traj.at(t)[:, :2]).all()  # the robot drives in free space
+            if len(pillars):  # ... and clear of pillars and furniture legs (the laser is at its centre)
+                robot = traj.at(t)[:, :2]
+                assert (np.linalg.norm(robot[:, None] - pillars[None, :, :2], axis=-1) - pillars[:, 2]).min() > 0.25
+            if len(boxes):
+                assert point_box_distance(traj.at(t)[:, :2], boxes).min() > 0.25
         assert len(people) >= 4
         legs, *_ = _mover_states(people, t)
         flat = legs.reshape(-1, 2)
@@ -358,3 +364,76 @@ def test_scenes_write_a_log_or_an_mcap_by_their_sensor(tmp_path):
         assert np.abs(dth).max() < 1e-6 and np.abs(log.laser_poses[:, :2] - sc.log.laser_poses[:, :2]).max() < 1e-6
         np.testing.assert_array_equal(read_labels(paths["truth"]).labels, sc.truth)
     assert paths["log"].suffix == ".mcap"
+
+
+# ------------------------------------------------------------------------------ clutter: legs, mixed pixels
+
+
+def _wall_and_post(mixed_pixel_p: float, movers=(), n_scans: int = 40):
+    """A wall 6 m ahead and a box 3 m ahead covering some of the beams; the robot creeps along."""
+    world = World(np.array([[6.0, -20.0, 6.0, 20.0]]), boxes=np.array([[3.0, 0.0, 0.0, 0.2, 0.6]]))
+    sensor = Sensor(n_beams=181, range_noise_m=0.0, range_noise_per_m=0.0, dropout=0.0, dt_s=0.1,
+                    mixed_pixel_p=mixed_pixel_p)
+    return simulate(world, list(movers), np.array([[0.0, -1.0], [0.0, 1.0]]), robot_speed_mps=0.2,
+                    n_scans=n_scans, seed=3, sensor=sensor, odom=QUIET)
+
+
+def test_mixed_pixels_lie_between_the_surfaces_of_a_depth_jump_and_only_there():
+    clean, mixed = _wall_and_post(0.0), _wall_and_post(1.0)
+    np.testing.assert_array_equal(clean.log.valid, mixed.log.valid)
+    r0, r1 = clean.log.ranges_m.astype(np.float64), mixed.log.ranges_m.astype(np.float64)
+    jump = np.zeros_like(clean.log.valid)  # beams whose true neighbour lies on the other surface
+    big = np.abs(np.diff(r0, axis=1)) > 0.15
+    jump[:, 1:] |= big
+    jump[:, :-1] |= big
+    changed = np.abs(r1 - r0) > 1e-6
+    assert changed.any() and np.array_equal(changed & ~jump, np.zeros_like(changed))  # nowhere else
+    assert changed[jump].mean() > 0.95  # p = 1: (nearly) every jump beam (u = 0 leaves one as it was)
+    lo = np.minimum(r0[:, :-1], r0[:, 1:])
+    hi = np.maximum(r0[:, :-1], r0[:, 1:])
+    k, i = np.nonzero(changed[:, 1:-1])
+    i = i + 1
+    between = ((r1[k, i] >= lo[k, i - 1] - 1e-6) & (r1[k, i] <= hi[k, i - 1] + 1e-6)) | (
+        (r1[k, i] >= lo[k, i] - 1e-6) & (r1[k, i] <= hi[k, i] + 1e-6))
+    assert between.all()  # in the gap between the two surfaces, never beyond them
+    np.testing.assert_array_equal(mixed.truth[mixed.log.valid], 0)  # static surfaces: static mixed pixels
+    r_clean = _wall_and_post(0.0, n_scans=200).log.ranges_m.astype(np.float64)
+    r_some = _wall_and_post(0.3, n_scans=200).log.ranges_m.astype(np.float64)
+    jump = np.zeros(r_clean.shape, bool)
+    big = np.abs(np.diff(r_clean, axis=1)) > 0.15
+    jump[:, 1:] |= big
+    jump[:, :-1] |= big
+    share = (np.abs(r_some - r_clean) > 1e-6)[jump].mean()
+    assert 0.2 < share < 0.4, share  # about mixed_pixel_p of the jump beams
+    with pytest.raises(ConfigError):
+        _wall_and_post(1.5)
+
+
+def test_a_mixed_pixel_next_to_a_walking_person_is_dynamic():
+    person = Mover("person", np.array([[2.0, -3.0], [2.0, 3.0]]), 1.0)
+    mixed, clean = _wall_and_post(1.0, [person]), _wall_and_post(0.0, [person])
+    on_person = clean.truth == 1
+    r = clean.log.ranges_m.astype(np.float64)
+    big = np.abs(np.diff(r, axis=1)) > 0.15  # a jump between beams i and i + 1
+    # static beams whose only jump is to a person beam: the surface they are mixed with is the person's
+    only = np.zeros_like(on_person)
+    only[:, 1:-1] = (big[:, :-1] & on_person[:, :-2] & ~big[:, 1:]) | (big[:, 1:] & on_person[:, 2:] & ~big[:, :-1])
+    changed = np.abs(mixed.log.ranges_m - clean.log.ranges_m) > 1e-6
+    beside = changed & only & (clean.truth == 0)
+    assert beside.any() and (mixed.truth[beside] == 1).all()
+    assert (mixed.truth[on_person] == 1).all()
+
+
+def test_furnished_rooms_hold_tables_and_chairs_on_thin_legs():
+    for seed in range(3):
+        b = random_building(_stream(seed, 10, 0), FURNISHED_LAYOUT)
+        legs = b.pillars[b.pillars[:, 2] < 0.03]
+        assert len(legs) >= 8, seed  # at least two pieces of furniture on legs
+        # legs come in fours, the corners of a rectangle: each has a partner leg 0.3-1.8 m away
+        d = np.linalg.norm(legs[:, None, :2] - legs[None, :, :2], axis=-1)
+        np.fill_diagonal(d, np.inf)
+        assert (d.min(axis=1) < 1.8).all()
+    plain = random_building(_stream(0, 7, 0), ROOMS_LAYOUT)
+    assert not (plain.pillars[:, 2] < 0.03).any()  # the other families keep their solid furniture
+    sc = make_scene("furnished_static", 1, n_scans=60, mixed_pixel_p=0.0)
+    assert sc.log.valid.any()

@@ -81,6 +81,10 @@ class Layout:
     open_area_p: float = 0.4  # chance of one open area (no wall to the corridor) per building
     furniture: tuple[int, int] = (0, 3)  # boxes per room
     corridor_pillar_p: float = 0.5  # chance that a corridor of width >= 3 m has pillars by its walls
+    legs_p: float = 0.0  # chance that a piece of furniture is a table on four legs, not a solid box
+    leg_radius_m: tuple[float, float] = (0.012, 0.025)  # of table legs
+    chairs: tuple[int, int] = (0, 0)  # chairs per room: four legs each, thinner than the beam spacing
+    chair_leg_radius_m: tuple[float, float] = (0.008, 0.015)
 
 
 @dataclasses.dataclass
@@ -385,7 +389,49 @@ def _furnish(rng: np.random.Generator, lay: Layout, room: Room, keep_out: np.nda
             if _clearance(p[None, :2], np.array(pillars).reshape(-1, 3), np.array(boxes).reshape(-1, 5)) < r + 1.0:
                 continue
             pillars.append(p)
+    if lay.legs_p > 0 or lay.chairs[1] > 0:  # (no draws otherwise: the other families stay as they were)
+        boxes, pillars = _legs(rng, lay, room, keep_out, boxes, pillars)
     return boxes, pillars
+
+
+def _leg_square(centre: np.ndarray, heading: float, hl: float, hw: float, r: np.ndarray) -> list:
+    """Four legs (x y r) at the corners of a rectangle (centre, heading, half sizes), inset by their radius."""
+    c, s = math.cos(heading), math.sin(heading)
+    out = []
+    for k, (u, v) in enumerate(((1, 1), (1, -1), (-1, -1), (-1, 1))):
+        a, b = u * (hl - r[k]), v * (hw - r[k])
+        out.append(np.array([centre[0] + c * a - s * b, centre[1] + s * a + c * b, r[k]]))
+    return out
+
+
+def _legs(rng: np.random.Generator, lay: Layout, room: Room, keep_out: np.ndarray, boxes: list,
+          pillars: list) -> tuple[list, list]:
+    """Tables on legs instead of some boxes (a thin partition stays a box), and chairs: legs a few
+    centimetres thick, which a laser with a degree between beams hits in some scans only."""
+    x0, y0, x1, y1 = room.rect
+    margin = PERSON_REACH_M + CLEAR_M
+    kept = []
+    for box in boxes:
+        if min(box[3], box[4]) > 0.1 and rng.random() < lay.legs_p:
+            pillars += _leg_square(box[:2], box[2], box[3], box[4], rng.uniform(*lay.leg_radius_m, size=4))
+        else:
+            kept.append(box)
+    n_chairs = int(rng.integers(lay.chairs[0], lay.chairs[1] + 1))
+    placed = 0
+    for _ in range(n_chairs * 10):  # tries
+        if placed >= n_chairs:
+            break
+        half = rng.uniform(0.2, 0.25)
+        centre = np.array([rng.uniform(x0 + half + 0.1, max(x0 + half + 0.11, x1 - half - 0.1)),
+                           rng.uniform(y0 + half + 0.1, max(y0 + half + 0.11, y1 - half - 0.1))])
+        if np.linalg.norm(keep_out - centre, axis=1).min() - half * math.sqrt(2) < margin:
+            continue
+        if _clearance(centre[None], np.array(pillars).reshape(-1, 3), np.array(kept).reshape(-1, 5)) < half * 1.5 + 0.05:
+            continue
+        pillars += _leg_square(centre, rng.uniform(0, math.pi / 2), half, half,
+                               rng.uniform(*lay.chair_leg_radius_m, size=4))
+        placed += 1
+    return kept, pillars
 
 
 def _corridor_pillars(grid: _Grid, rng: np.random.Generator, cor: Corridor, wall: int) -> list:

@@ -381,6 +381,42 @@ def rooms_static(seed: int, *, n_scans: int = 150, dt_s: float = 0.2, robot_spee
                   stamp_jitter_s=stamp_jitter_s)
 
 
+FURNISHED_LAYOUT = Layout(furniture=(1, 4), legs_p=0.7, chairs=(1, 5))
+
+
+def _furnished(name: str, seed: int, people, *, n_scans, dt_s, robot_speed_mps, turn_rate_rad_s, p_in_place, sensor,
+               dropout, drift, mixed_pixel_p) -> Scene:
+    sens = _drawn_sensor(_stream(seed, 10, 3), sensor, n_beams=0, fov_deg=0.0, max_range_m=0.0, range_noise_m=-1.0,
+                         scan_time_s=-1.0, dropout=dropout, dt_s=dt_s)
+    if not 0 <= mixed_pixel_p <= 1:
+        raise ConfigError(f"mixed_pixel_p={mixed_pixel_p}: expected 0 <= mixed_pixel_p <= 1")
+    sens = dataclasses.replace(sens, mixed_pixel_p=mixed_pixel_p)
+    knobs = RouteKnobs(speed_mps=robot_speed_mps, turn_rate_rad_s=turn_rate_rad_s, p_in_place=p_in_place)
+    return _building_scene(name, 10, seed, FURNISHED_LAYOUT, knobs, n_scans=n_scans, dt_s=dt_s, people=people,
+                           sensor=sens, odom=_odom(drift))
+
+
+@_family("furnished", "random buildings whose rooms hold tables on legs and chairs (legs 1.6-5 cm thick, hit by "
+                      "some scans only), mixed pixels at depth jumps (robotdata5's clutter), a 10 Hz laser drawn "
+                      "per seed, 2-5 people")
+def furnished(seed: int, *, n_scans: int = 200, dt_s: float = 0.1, min_people: int = 2, max_people: int = 5,
+              speed_mps: float = 1.0, stop_go_p: float = 0.4, robot_speed_mps: float = 0.5,
+              turn_rate_rad_s: float = 1.3, p_in_place: float = 0.4, sensor: str = "random", dropout: float = 0.005,
+              drift: float = 1.0, mixed_pixel_p: float = 0.3) -> Scene:
+    return _furnished("furnished", seed, (min_people, max_people, speed_mps, stop_go_p), n_scans=n_scans, dt_s=dt_s,
+                      robot_speed_mps=robot_speed_mps, turn_rate_rad_s=turn_rate_rad_s, p_in_place=p_in_place,
+                      sensor=sensor, dropout=dropout, drift=drift, mixed_pixel_p=mixed_pixel_p)
+
+
+@_family("furnished_static", "the buildings, furniture, routes and sensors of 'furnished' (same seed), no movers")
+def furnished_static(seed: int, *, n_scans: int = 200, dt_s: float = 0.1, robot_speed_mps: float = 0.5,
+                     turn_rate_rad_s: float = 1.3, p_in_place: float = 0.4, sensor: str = "random",
+                     dropout: float = 0.005, drift: float = 1.0, mixed_pixel_p: float = 0.3) -> Scene:
+    return _furnished("furnished_static", seed, None, n_scans=n_scans, dt_s=dt_s, robot_speed_mps=robot_speed_mps,
+                      turn_rate_rad_s=turn_rate_rad_s, p_in_place=p_in_place, sensor=sensor, dropout=dropout,
+                      drift=drift, mixed_pixel_p=mixed_pixel_p)
+
+
 def _turning(name: str, seed: int, people, *, n_scans, dt_s, robot_speed_mps, turn_rate_rad_s, p_in_place, n_beams,
              max_range_m, range_noise_m, dropout, drift, turn_scale_bias, slip_per_rad, lateral_slip_m_per_rad,
              time_offset_s, stamp_jitter_s) -> Scene:

@@ -86,6 +86,13 @@ class Sensor:
     With ``scan_time_s > 0`` the sweep takes that long: beam i of the scan acquired at t fires at
     ``t + (i/n_beams) scan_time_s`` from the true pose of that instant (a skewed scan), and sees
     the movers where they are then; the log still records one pose per scan.
+
+    Mixed pixels (``mixed_pixel_p > 0``): a real beam has a footprint; where it straddles a depth
+    jump (a neighbouring beam's true range differs by more than ``mixed_pixel_jump_m``) the
+    return may lie anywhere between the two surfaces, a point in free space that changes from scan
+    to scan (SICK LMS and Hokuyo scanners both do it at edges). Such a beam returns, with
+    probability ``mixed_pixel_p``, a range drawn uniformly between its own and the other
+    surface's; it is dynamic in the truth if either surface is a moving object.
     """
 
     n_beams: int = 180
@@ -96,6 +103,8 @@ class Sensor:
     dt_s: float = 0.2  # time between scans
     fov_rad: float = math.pi  # field of view
     scan_time_s: float = 0.0  # duration of one sweep (0: every beam at the scan's instant)
+    mixed_pixel_p: float = 0.0  # chance that a beam at a depth jump returns a range between the two surfaces
+    mixed_pixel_jump_m: float = 0.15  # least difference of neighbouring true ranges that is a depth jump
 
 
 @dataclasses.dataclass(frozen=True)
@@ -433,9 +442,37 @@ def _cast_movers(movers: list[Mover], origins: np.ndarray, dirs: np.ndarray, t: 
     return np.minimum(d_leg, d_car), (hit_leg & leg_moving) | (hit_car & car_moving)
 
 
+def mixed_pixels(dist: np.ndarray, dyn: np.ndarray, sensor: Sensor, rng: np.random.Generator):
+    """True ranges (N, B) and moving flags with mixed pixels at depth jumps (see :class:`Sensor`)."""
+    n, b = dist.shape
+    fin = np.isfinite(dist) & (dist < sensor.max_range_m)
+    side = []
+    for shift in (-1, 1):  # the neighbour before and after each beam
+        other = np.full_like(dist, np.nan)
+        moving = np.zeros_like(dyn)
+        if shift < 0:
+            other[:, 1:], moving[:, 1:] = np.where(fin[:, :-1], dist[:, :-1], np.nan), dyn[:, :-1]
+        else:
+            other[:, :-1], moving[:, :-1] = np.where(fin[:, 1:], dist[:, 1:], np.nan), dyn[:, 1:]
+        jump = fin & np.isfinite(other) & (np.abs(np.nan_to_num(other) - dist) > sensor.mixed_pixel_jump_m)
+        side.append((other, moving, jump))
+    (o1, m1, j1), (o2, m2, j2) = side
+    pick2 = j2 & (~j1 | (rng.random((n, b)) < 0.5))
+    other = np.where(pick2, o2, o1)
+    moving = np.where(pick2, m2, m1)
+    mixed = (j1 | j2) & (rng.random((n, b)) < sensor.mixed_pixel_p)
+    u = rng.random((n, b))
+    own = np.where(fin, dist, 0.0)
+    out = np.where(mixed, own + u * (np.nan_to_num(other) - own), dist)
+    return out, np.where(mixed, dyn | moving, dyn)
+
+
 def _check(sensor: Sensor, odom: OdometryNoise) -> None:
     if not (0 < sensor.fov_rad <= 2 * math.pi):
         raise ConfigError(f"fov_rad={sensor.fov_rad}: expected 0 < fov_rad <= 2 pi")
+    if not (0 <= sensor.mixed_pixel_p <= 1) or not sensor.mixed_pixel_jump_m > 0:
+        raise ConfigError(f"mixed_pixel_p={sensor.mixed_pixel_p}, mixed_pixel_jump_m={sensor.mixed_pixel_jump_m}: "
+                          "expected 0 <= mixed_pixel_p <= 1 and mixed_pixel_jump_m > 0")
     if not (0 <= sensor.scan_time_s <= sensor.dt_s):
         raise ConfigError(f"scan_time_s={sensor.scan_time_s}: expected 0 <= scan_time_s <= dt_s={sensor.dt_s}")
     if not (0 <= odom.stamp_jitter_s < sensor.dt_s / 2):
@@ -501,6 +538,8 @@ def simulate(
         dist, dyn = cast_scene(world, movers, beam_poses, t_beam, angles, max_range_m=sensor.max_range_m)
     else:
         dist, dyn = cast_scene(world, movers, true, t, angles, max_range_m=sensor.max_range_m)
+    if sensor.mixed_pixel_p > 0:  # its own generator: scenes without mixed pixels draw as before
+        dist, dyn = mixed_pixels(dist, dyn, sensor, np.random.default_rng(np.random.SeedSequence([seed, 0x53])))
     hit = np.isfinite(dist) & (dist < sensor.max_range_m)
     hit &= rng.random(dist.shape) >= sensor.dropout
     sd = sensor.range_noise_m + sensor.range_noise_per_m * np.where(hit, dist, 0.0)
