@@ -32,7 +32,7 @@ from .log import LaserLog
 
 __all__ = [
     "EvidenceParams", "Evidence", "pseudo_labels", "icp_poses", "near_mask", "EvidenceScores", "evidence_scores",
-    "turn_rates", "turn_bias", "isolated_share",
+    "turn_rates", "turn_bias", "isolated_share", "depth_jumps",
 ]
 
 
@@ -172,6 +172,8 @@ class EvidenceScores(NamedTuple):
     moving_share: float  # pseudo-dynamic near beams that moved within their own window (``moved``), the
     #   most a window-based labelling can catch (nan if ``moved`` was not given)
     isolated_share: float  # dynamic beams with no dynamic neighbour beam / dynamic beams
+    jump_share: float  # near dynamic beams at a depth jump (:func:`depth_jumps`) / near dynamic beams
+    jump_share_static: float  # the same for the near static beams
     median_range_dynamic_m: float
     median_range_static_m: float
     n_pseudo_dynamic: int
@@ -211,6 +213,18 @@ def isolated_share(labels: np.ndarray) -> float:
     return float(iso.sum() / dyn.sum()) if dyn.any() else float("nan")
 
 
+def depth_jumps(log: LaserLog, tol_m: float = 0.1, tol_per_m: float = 0.05) -> np.ndarray:
+    """(n_scans, n_beams) bool: valid beams at a depth jump, whose range differs from a
+    neighbouring beam's (i - 1 or i + 1; a neighbour with no return counts as a jump) by more
+    than ``tol_m + tol_per_m * range`` -- object edges, thin objects, and mixed pixels."""
+    r = np.where(log.valid, log.ranges_m.astype(np.float64), np.nan)
+    tol = tol_m + tol_per_m * np.nan_to_num(r)
+    out = np.zeros(r.shape, bool)
+    for a, b in ((slice(1, None), slice(None, -1)), (slice(None, -1), slice(1, None))):
+        out[:, a] |= ~(np.abs(r[:, b] - r[:, a]) <= tol[:, a])  # nan (no return) compares False
+    return out & log.valid
+
+
 def _fast_over_rest(log: LaserLog, hit: np.ndarray, among: np.ndarray, share: float = 0.1) -> float:
     """(share of ``among`` that is ``hit`` in the fastest-turning scans) / (... in the rest)."""
     rate = turn_rates(log)
@@ -240,6 +254,7 @@ def evidence_scores(log: LaserLog, labels: np.ndarray, ev: Evidence, moved: np.n
     dn = dyn & near
     r = log.ranges_m.astype(np.float64)
     stat = (labels == 0) & log.valid
+    jumps = depth_jumps(log)
     return EvidenceScores(
         pseudo_sa=sa, pseudo_da=da, pseudo_aa=float(np.sqrt(sa * da)),
         dynamic_confirmed=float(pd[dn].mean()) if dn.any() else float("nan"),
@@ -248,6 +263,8 @@ def evidence_scores(log: LaserLog, labels: np.ndarray, ev: Evidence, moved: np.n
         turn_bias_log=_fast_over_rest(log, pd, near), turn_bias_recall=_fast_over_rest(log, dyn, pd),
         moving_share=float(moved[pd & near].mean()) if moved is not None and (pd & near).any() else float("nan"),
         isolated_share=isolated_share(labels),
+        jump_share=float(jumps[dn].mean()) if dn.any() else float("nan"),
+        jump_share_static=float(jumps[stat & near].mean()) if (stat & near).any() else float("nan"),
         median_range_dynamic_m=float(np.median(r[dyn])) if dyn.any() else float("nan"),
         median_range_static_m=float(np.median(r[stat])) if stat.any() else float("nan"),
         n_pseudo_dynamic=int(pd.sum()), n_pseudo_static=int(ps.sum()), n_dynamic_near=int(dn.sum()),

@@ -47,6 +47,7 @@ from dynslam_jax.metrics import score
 from dynslam_jax.naive import naive_labels
 from dynslam_jax.peers import DufomapParams, dufomap_available, dufomap_removed_share
 from dynslam_jax.sim import SCENES, make_scene
+from dynslam_jax.tune import TRAIN_SCENES
 from dynslam_jax.viz import plot_labels
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -196,7 +197,8 @@ def main(argv=None) -> None:
     families = list(SCENES)
     t_start = time.perf_counter()
 
-    thr, thr_err = best_threshold(families, TRAIN[:1] if args.quick else TRAIN)
+    # chosen on the families the defaults were tuned on (the furnished pair stays unseen by both)
+    thr, thr_err = best_threshold(list(TRAIN_SCENES), TRAIN[:1] if args.quick else TRAIN)
     print(f"best single threshold on the training seeds: {thr:g} (mean error {thr_err:.4f})", flush=True)
     methods: list[tuple[str, object]] = [(name, p) for name, p in configurations(thr)]
     notes = []
@@ -249,14 +251,17 @@ def main(argv=None) -> None:
     static = {f for f in families if static_family(truths[f])}
     lines = [f"Held-back seeds {', '.join(map(str, seeds))} of every family, odometry poses; beams pooled per family.",
              "", "AA per family (SA for the families without movers); the mean error 1 - AA over the families with "
-             "movers; seconds per scene (120-150 scans).", ""]
+             "movers, over those the defaults were tuned on (dynslam_jax.tune.TRAIN_SCENES) and over all of them "
+             "(with the unseen furnished); seconds per scene (120-200 scans).", ""]
     header = ("| method | " + " | ".join(f"{f} (SA)" if f in static else f for f in families)
-              + " | mean error, movers | s / scene |")
-    lines += [header, "|" + "---|" * (len(families) + 3)]
+              + " | mean error, movers | mean error, movers incl. unseen | s / scene |")
+    lines += [header, "|" + "---|" * (len(families) + 4)]
     for name, _ in methods:
         cells = [fmt(headline(scores[name][f])) for f in families]
-        err = np.mean([1 - scores[name][f].aa for f in families if f not in static])
-        lines.append(f"| {name.strip()} | " + " | ".join(cells) + f" | {err:.4f} | {seconds[name] / n_scenes:.2f} |")
+        err = np.mean([1 - scores[name][f].aa for f in families if f not in static and f in TRAIN_SCENES])
+        err_all = np.mean([1 - scores[name][f].aa for f in families if f not in static])
+        lines.append(f"| {name.strip()} | " + " | ".join(cells) + f" | {err:.4f} | {err_all:.4f} | "
+                     f"{seconds[name] / n_scenes:.2f} |")
     lines += ["", "SA / DA / F1 per family.", ""]
     lines += ["| method | " + " | ".join(families) + " |", "|" + "---|" * (len(families) + 1)]
     for name, _ in methods:
@@ -357,7 +362,8 @@ def figure_from_results() -> None:
     """Redraw the figure from the AA table of RESULTS (no scoring)."""
     lines = [ln for ln in RESULTS.read_text().splitlines() if ln.startswith("|")]
     header = [c.strip() for c in lines[0].strip("|").split("|")]
-    families = [h.removesuffix(" (SA)") for h in header[1:] if h not in ("mean error, movers", "s / scene")]
+    families = [h.removesuffix(" (SA)") for h in header[1:]
+                if h not in ("mean error, movers", "mean error, movers incl. unseen", "s / scene")]
     static = {h.removesuffix(" (SA)") for h in header if h.endswith(" (SA)")}
     values = {}
     for ln in lines[2:]:

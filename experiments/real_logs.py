@@ -13,8 +13,9 @@ beams labelled dynamic), the share of near beams labelled dynamic that are pseud
 ("confirmed"), the turn bias (dynamic share in the tenth of the scans that turn fastest / in the
 rest), the turn bias of the errors (the same for pseudo-static beams labelled dynamic) beside
 the log's own (its pseudo-dynamic beams) and of the catches (pseudo-dynamic beams labelled dynamic,
-fast-turning tenth / rest), the share of dynamic beams with no dynamic neighbour beam, and median
-ranges. Per log, the share of its pseudo-dynamic beams that *moved within their own window* (their
+fast-turning tenth / rest), the share of dynamic beams with no dynamic neighbour beam, the share of
+the near dynamic (and static) beams at a depth jump (``evidence.depth_jumps``: edges, thin objects,
+mixed pixels), and median ranges. Per log, the share of its pseudo-dynamic beams that *moved within their own window* (their
 window evidence, ``pipeline.window_evidence`` under the defaults, above ``init_threshold``): the
 rest stood still for the whole window and are beyond any labelling by such windows, which bounds
 pseudo-DA (and, where it is small, the confirmed share).
@@ -150,8 +151,8 @@ def main(argv=None) -> None:
              f"{settings.min_gap_s:g}-{settings.max_gap_s:g} s (stamp units) away; poses from ICP over every return.", "",
              "| log | configuration | dynamic share | pseudo-AA | pseudo SA / DA | confirmed (near dynamic that is "
              "pseudo-dynamic) | turn bias | turn bias of the errors | turn bias of the catches | isolated dynamic | "
-             "median range dynamic / static [m] |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "at a depth jump: dynamic / static | median range dynamic / static [m] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for path in logs:
         log = read_log(path)
         poses = icp_poses(log)
@@ -165,7 +166,7 @@ def main(argv=None) -> None:
             lines.append(f"| {path.name} | {cname} | {s.dynamic_share:.2%} | {fmt(s.pseudo_aa)} | {fmt(s.pseudo_sa)} / "
                          f"{fmt(s.pseudo_da)} | {fmt(s.dynamic_confirmed)} ({s.n_dynamic_near} beams) | "
                          f"{fmt(s.turn_bias, 2)} | {fmt(s.turn_bias_static, 2)} | {fmt(s.turn_bias_recall, 2)} | "
-                         f"{fmt(s.isolated_share, 2)} | "
+                         f"{fmt(s.isolated_share, 2)} | {fmt(s.jump_share, 2)} / {fmt(s.jump_share_static, 2)} | "
                          f"{fmt(s.median_range_dynamic_m, 1)} / "
                          f"{fmt(s.median_range_static_m, 1)} |")
             if cname == "defaults":
@@ -175,7 +176,7 @@ def main(argv=None) -> None:
         lines.append(f"| {path.name} | (pseudo-labels) | {n_pd} pseudo-dynamic, {int((ev.labels == 0).sum())} "
                      f"pseudo-static of {n_near} near beams; the log's own turn bias (pseudo-dynamic) "
                      f"{fmt(s.turn_bias_log, 2)}; pseudo-dynamic that moved within their window "
-                     f"{fmt(s.moving_share)} | | | | | | | | |")
+                     f"{fmt(s.moving_share)} | | | | | | | | | |")
         print(f"{path.name}: done ({time.perf_counter() - t0:.0f} s)", flush=True)
     if not args.no_trust:
         movers = [f for f in SCENES if not f.endswith("_static") and f != "corridor"]

@@ -77,3 +77,18 @@ def test_moving_share_and_the_turn_bias_of_the_catches(crowd):
     assert np.isnan(evidence_scores(sc.log, sc.truth, ev).moving_share)
     all_dyn = np.where(sc.log.valid, 1, -1).astype(np.int8)
     assert evidence_scores(sc.log, all_dyn, ev).turn_bias_recall == pytest.approx(1.0)
+
+
+def test_depth_jumps_mark_edges_thin_objects_and_holes():
+    from dynslam_jax.evidence import depth_jumps
+
+    sc = make_scene("corridor", 1, n_scans=3)
+    log = sc.log
+    r = np.full((1, 9), 5.0, np.float32)
+    r[0, 3] = 2.0  # a thin object: both neighbours 3 m behind it
+    r[0, 6] = 5.2  # within 0.1 + 0.05 * 5 = 0.35 m of its neighbours: one surface
+    valid = np.ones((1, 9), bool)
+    valid[0, 8] = False  # no return: its neighbour is at a jump
+    fake = log.__class__(ranges_m=r, valid=valid, beam_angles_rad=np.linspace(-0.1, 0.1, 9),
+                         laser_poses=np.zeros((1, 3)), stamps=np.zeros(1), source="<made up>")
+    np.testing.assert_array_equal(depth_jumps(fake)[0], [0, 0, 1, 1, 1, 0, 0, 1, 0])
