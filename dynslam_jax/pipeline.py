@@ -312,6 +312,16 @@ def _run_chunks(n: int, chunk: int, seed: int, run: Callable, progress) -> tuple
     return tuple(np.concatenate(x) for x in zip(*outs))
 
 
+def _prepare(log: LaserLog, params: Params):
+    """What every 2D log path needs before its chunks: checks, windows, the log with its poses
+    prepared (``prepare_log``), beam angles, numeric and static parameters."""
+    _check_log(log, params)
+    ref, nbr, mesh, _, chunk = _plan(log.n_scans, log.n_beams, params, log.source)
+    log = prepare_log(log, params)
+    angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
+    return log, ref, nbr, mesh, chunk, angles, params.numeric(), static_options(params)
+
+
 def classify_log(
     log: LaserLog,
     params: Params | None = None,
@@ -339,11 +349,7 @@ def classify_log(
       ConfigError: the solver cannot take this many beams.
     """
     params = params or Params()
-    _check_log(log, params)
-    ref, nbr, mesh, _, chunk = _plan(log.n_scans, log.n_beams, params, log.source)
-    log = prepare_log(log, params)
-    angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
-    num, static = params.numeric(), static_options(params)
+    log, ref, nbr, mesh, chunk, angles, num, static = _prepare(log, params)
 
     def run(start, stop, keys):
         batch = gather_windows(log, ref[start:stop], nbr[start:stop], pad_to=chunk)
@@ -376,21 +382,14 @@ def window_evidence(log: LaserLog, params: Params | None = None) -> WindowEviden
     whether a beam that other evidence calls dynamic moved *within* its window at all, which no
     window-based labelling can do without (``experiments/real_logs.py``)."""
     params = params or Params()
-    _check_log(log, params)
-    ref, nbr, _, _, _ = _plan(log.n_scans, log.n_beams, params, log.source)
-    log = prepare_log(log, params)
-    angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
-    num, static = params.numeric(), static_options(params)
+    log, ref, nbr, mesh, chunk, angles, num, static = _prepare(log, params)
     assoc = {k: static[k] for k in _ASSOC}
-    chunk = min(params.chunk_windows, len(ref))
-    ev = np.zeros((log.n_scans, log.n_beams), np.float32)
-    player = np.zeros((log.n_scans, log.n_beams), bool)
-    for start in range(0, len(ref), chunk):
-        stop = min(start + chunk, len(ref))
+
+    def run(start, stop, keys):
         batch = gather_windows(log, ref[start:stop], nbr[start:stop], pad_to=chunk)
-        e, pl = _window_evidence(batch, angles, num, evidence=params.evidence, **assoc)
-        ev[ref[start:stop]] = np.asarray(e)[: stop - start]
-        player[ref[start:stop]] = np.asarray(pl)[: stop - start]
+        return _window_evidence(_place(batch, mesh), angles, num, evidence=params.evidence, **assoc)
+
+    ev, player = _run_chunks(len(ref), chunk, 0, run, None)  # ref is arange(n_scans): rows in scan order
     return WindowEvidence(np.where(player, ev, 0.0).astype(np.float32), player)
 
 
