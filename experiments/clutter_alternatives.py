@@ -31,7 +31,7 @@ import numpy as np
 import dynslam_jax.pipeline as pipeline
 from dynslam_jax import Params, classify_log, read_log
 from dynslam_jax.core import energy as energy_mod
-from dynslam_jax.core.features import observed_median
+from dynslam_jax.core.features import observed_median, observed_quantile
 from dynslam_jax.evidence import evidence_scores, icp_poses, pseudo_labels
 from dynslam_jax.metrics import score
 from dynslam_jax.sim import make_scene
@@ -63,21 +63,7 @@ def jump_prior(weight: float):
 
 def quantile_evidence(q: float):
     def evidence(feats, kind):
-        d, obs = feats.d, feats.observed
-        t = d.shape[0]
-        v = jnp.where(obs, d, jnp.inf)
-        cnt = jnp.sum(obs, axis=0, dtype=jnp.int32)
-        idx = jnp.arange(t)
-        before = (v[None] < v[:, None]) | ((v[None] == v[:, None]) & (idx[None, :, None] < idx[:, None, None]))
-        rank = jnp.sum(before, axis=1, dtype=jnp.int32)
-
-        def kth(k):
-            return jnp.sum(jnp.where(rank == jnp.clip(k, 0, t - 1)[None, :], v, 0.0), axis=0)
-
-        pos = q * (cnt - 1).astype(d.dtype)
-        lo = jnp.floor(pos).astype(jnp.int32)
-        w = pos - lo
-        return jnp.where(cnt > 0, (1 - w) * kth(lo) + w * kth(jnp.minimum(lo + 1, cnt - 1)), 0.0)
+        return observed_quantile(feats.d, feats.observed, q)
     return evidence
 
 

@@ -169,3 +169,18 @@ def test_observed_median_is_numpys_median_of_the_observing_companions():
     d = np.array([[0.1], [0.5], [0.3], [0.9]], np.float32)
     g = np.asarray(jax.grad(lambda x: observed_median(x, jnp.ones((4, 1), bool))[0])(jnp.asarray(d)))
     np.testing.assert_allclose(g[:, 0], [0.0, 0.5, 0.5, 0.0])  # median of 4: (0.3 + 0.5) / 2
+
+
+def test_observed_quantile_is_numpys_quantile_of_the_observing_companions():
+    from dynslam_jax.core.features import observed_quantile
+
+    rng = np.random.default_rng(4)
+    d = rng.exponential(2.0, (20, 50)).astype(np.float32)
+    obs = rng.random((20, 50)) < 0.7
+    obs[:, 0] = False  # nobody observes: 0
+    for q in (0.0, 0.3, 0.5, 0.9):
+        got = np.asarray(observed_quantile(jnp.asarray(d), jnp.asarray(obs), q))
+        want = [np.quantile(d[obs[:, i], i], q) if obs[:, i].any() else 0.0 for i in range(50)]
+        np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(observed_quantile(jnp.asarray(d), jnp.asarray(obs), 0.5),
+                               observed_median(jnp.asarray(d), jnp.asarray(obs)), rtol=1e-6)

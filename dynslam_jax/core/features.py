@@ -24,7 +24,7 @@ from ..config import NumericParams
 
 __all__ = [
     "WindowFeatures", "endpoints", "associate", "propensity", "window_features", "point_features", "dist_features",
-    "observed_median",
+    "observed_median", "observed_quantile",
 ]
 
 
@@ -81,9 +81,9 @@ def propensity(d: jnp.ndarray, cap=jnp.inf) -> jnp.ndarray:
     return 1.0 - acc / d.shape[0]
 
 
-def observed_median(d: jnp.ndarray, observed: jnp.ndarray | None) -> jnp.ndarray:
-    """(n,) median over the observing companions of d (t, n) (every companion if ``observed``
-    is None; 0 where none observes)."""
+def _observed_order(d: jnp.ndarray, observed: jnp.ndarray | None):
+    """(cnt, kth) of d (t, n) over the observing companions: cnt (n,) how many observe each
+    column, kth(k) (n,) the k-th smallest observed value of each column (k (n,), clipped)."""
     t = d.shape[0]
     if observed is None:
         observed = jnp.ones(d.shape, bool)
@@ -99,8 +99,25 @@ def observed_median(d: jnp.ndarray, observed: jnp.ndarray | None) -> jnp.ndarray
     def kth(k):
         return jnp.sum(jnp.where(rank == jnp.clip(k, 0, t - 1)[None, :], v, 0.0), axis=0)
 
+    return cnt, kth
+
+
+def observed_median(d: jnp.ndarray, observed: jnp.ndarray | None) -> jnp.ndarray:
+    """(n,) median over the observing companions of d (t, n) (every companion if ``observed``
+    is None; 0 where none observes)."""
+    cnt, kth = _observed_order(d, observed)
     lo, hi = kth((cnt - 1) // 2), kth(cnt // 2)
     return jnp.where(cnt > 0, 0.5 * (lo + hi), 0.0)
+
+
+def observed_quantile(d: jnp.ndarray, observed: jnp.ndarray | None, q: float) -> jnp.ndarray:
+    """(n,) the ``q``-quantile (0..1, linear between order statistics) over the observing
+    companions of d (t, n); 0 where none observes. q = 0.5 is the median's value."""
+    cnt, kth = _observed_order(d, observed)
+    pos = q * (cnt - 1).astype(d.dtype)
+    lo = jnp.floor(pos).astype(jnp.int32)
+    w = pos - lo.astype(d.dtype)
+    return jnp.where(cnt > 0, (1 - w) * kth(lo) + w * kth(jnp.minimum(lo + 1, cnt - 1)), 0.0)
 
 
 def window_features(

@@ -395,13 +395,11 @@ def _furnish(rng: np.random.Generator, lay: Layout, room: Room, keep_out: np.nda
 
 
 def _leg_square(centre: np.ndarray, heading: float, hl: float, hw: float, r: np.ndarray) -> list:
-    """Four legs (x y r) at the corners of a rectangle (centre, heading, half sizes), inset by their radius."""
-    c, s = math.cos(heading), math.sin(heading)
-    out = []
-    for k, (u, v) in enumerate(((1, 1), (1, -1), (-1, -1), (-1, 1))):
-        a, b = u * (hl - r[k]), v * (hw - r[k])
-        out.append(np.array([centre[0] + c * a - s * b, centre[1] + s * a + c * b, r[k]]))
-    return out
+    """Four legs (x y r) at the corners of a rectangle (centre, heading, half sizes), inset by the
+    thickest one's radius."""
+    inset = float(r.max())
+    corners = _box_corners(np.array([centre[0], centre[1], heading, hl - inset, hw - inset]))
+    return [np.array([x, y, rk]) for (x, y), rk in zip(corners, r)]
 
 
 def _legs(rng: np.random.Generator, lay: Layout, room: Room, keep_out: np.ndarray, boxes: list,

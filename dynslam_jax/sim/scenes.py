@@ -388,9 +388,7 @@ def _furnished(name: str, seed: int, people, *, n_scans, dt_s, robot_speed_mps, 
                dropout, drift, mixed_pixel_p) -> Scene:
     sens = _drawn_sensor(_stream(seed, 10, 3), sensor, n_beams=0, fov_deg=0.0, max_range_m=0.0, range_noise_m=-1.0,
                          scan_time_s=-1.0, dropout=dropout, dt_s=dt_s)
-    if not 0 <= mixed_pixel_p <= 1:
-        raise ConfigError(f"mixed_pixel_p={mixed_pixel_p}: expected 0 <= mixed_pixel_p <= 1")
-    sens = dataclasses.replace(sens, mixed_pixel_p=mixed_pixel_p)
+    sens = dataclasses.replace(sens, mixed_pixel_p=mixed_pixel_p)  # checked by simulate
     knobs = RouteKnobs(speed_mps=robot_speed_mps, turn_rate_rad_s=turn_rate_rad_s, p_in_place=p_in_place)
     return _building_scene(name, 10, seed, FURNISHED_LAYOUT, knobs, n_scans=n_scans, dt_s=dt_s, people=people,
                            sensor=sens, odom=_odom(drift))
