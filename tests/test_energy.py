@@ -167,3 +167,19 @@ def test_batched_solve_equals_loop():
             one = solve(P[w], s[w], method=method, init=init[w], field=h[w])
             np.testing.assert_array_equal(np.asarray(batch.labels[w]), np.asarray(one.labels))
             np.testing.assert_allclose(float(batch.energy[w]), float(one.energy), rtol=1e-5)
+
+
+def test_finish_orients_the_groups_only_where_the_swap_leaves_the_energy_unchanged():
+    """The orientation rule may swap the groups only if E stays the same: a swap that lowers E
+    would hand back a labelling the minimiser never descended to (the hypothesis test above
+    once found ICM's local minimum swapped into one a single flip improves)."""
+    from dynslam_jax.solvers.base import finish
+
+    J = jnp.zeros((2, 2), jnp.float32)
+    mask = jnp.ones(2, bool)
+    sizes = jnp.asarray([5.0, 1.0], jnp.float32)  # group 1 has the larger mean size: swap wanted
+    x = jnp.asarray([1, 0], jnp.int8)
+    kept = finish(J, mask, sizes, x, 0, 0, jnp.asarray([1.0, -3.0], jnp.float32))  # the swap lowers E by 4
+    np.testing.assert_array_equal(np.asarray(kept.labels), [1, 0])
+    swapped = finish(J, mask, sizes, x, 0, 0, jnp.zeros(2, jnp.float32))  # E unchanged: oriented
+    np.testing.assert_array_equal(np.asarray(swapped.labels), [0, 1])

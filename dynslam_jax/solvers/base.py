@@ -144,7 +144,9 @@ def finish(J, mask, sizes, x, iterations, status, h=None) -> SolveResult:
         # expression of it, so that XLA does not materialise |J| (n, n) to share it with the
         # solvers' row sums of |J|, and fuses each into its own reduction
         tol = 1e-6 * (jnp.sum(jnp.abs(h)) + 0.5 * jnp.sum(jnp.maximum(J, -J))) + 1e-30
-        swap = swap & (swap_delta(x, mask, h) <= tol)
+        # unchanged, not lowered: a swap that lowers E would replace the minimiser's answer by one
+        # it did not descend to (no longer a local minimum of single flips)
+        swap = swap & (jnp.abs(swap_delta(x, mask, h)) <= tol)
     x = jnp.where(swap & mask, 1 - x, x).astype(jnp.int8)
     return SolveResult(
         labels=x,
