@@ -272,6 +272,71 @@ class Params:
         "window where nothing moves may end all static (see README, Solvers)",
         static=True,
     )
+    # --- map labels (horizon.py, core/permanence.py: the whole log through the same energy) ---
+    map_labels: bool = _field(
+        True, "also label what is not a permanent part of the world (map_labels): moving now, or where "
+        "other times of the log see free space; off: labels only", static=True,
+    )
+    map_companions: int = _field(
+        16, "keyframes of the whole log each scan is compared with for its map labels", static=True
+    )
+    map_keyframe_m: float = _field(
+        0.5, "map poses: a keyframe every this many metres travelled ...", static=True
+    )
+    map_keyframe_rad: float = _field(
+        0.15, "... or radians turned ...", static=True
+    )
+    map_keyframe_s: float = _field(
+        3.0, "... or seconds (stamp units) waited", static=True
+    )
+    map_loop_m: float = _field(
+        3.0, "map poses: keyframes this close are aligned with each other (revisits, loops)", static=True
+    )
+    map_loop_edges: int = _field(
+        4, "map poses: revisit alignments per keyframe at most", static=True
+    )
+    map_reach_m: float = _field(
+        10.0, "map labels: a keyframe farther than this from a beam's endpoint does not judge it", static=True
+    )
+    map_delta0_m: float = _field(
+        0.05, "map labels: uncertainty of an endpoint seen from another time of the log (map poses, range), "
+        "at zero range", static=False,
+    )
+    map_delta_per_range: float = _field(
+        0.01, "map labels: its growth per metre of range from that keyframe (m/m)", static=False
+    )
+    map_delta_per_turn: float = _field(
+        0.05, "map labels: its growth per radian the two scans turn per scan, per metre of range (a sweep "
+        "taken while turning is skewed), m/(rad m)", static=False,
+    )
+    map_through: float = _field(
+        3.0, "map labels: a keyframe sees through an endpoint when it sees past it and its surface near the "
+        "bearing lies more than this many map deltas away", static=False,
+    )
+    map_min_incidence_rad: float = _field(
+        0.26, "map labels: a keyframe's ray meeting an endpoint's surface at less than this passes beside it "
+        "within the poses' error and does not see through it (radians)", static=False,
+    )
+    map_hit_weight: float = _field(
+        1.0, "map labels: a keyframe that hits an endpoint outside the stretch of time its hits are explained "
+        "by cancels this many that see through it", static=False,
+    )
+    map_threshold: float = _field(
+        1.5, "map labels: keyframes seeing through an endpoint outside the stretch of time that best explains "
+        "its hits, at which it starts not permanent; the long-horizon field is clip(this - that count, "
+        "+-map_field_cap)", static=False,
+    )
+    map_field_cap: float = _field(
+        4.0, "map labels: the long-horizon field is clipped to +- this many keyframes", static=False
+    )
+    map_smooth_weight: float = _field(
+        0.5, "map labels: spatial coherence of neighbouring beams (the window energy's neighbours), in "
+        "keyframes of the long-horizon field", static=False,
+    )
+    map_motion_weight: float = _field(
+        3.0, "map labels: a beam labelled dynamic (moving within its window) is pushed towards not "
+        "permanent by this many keyframes of the long-horizon field", static=False,
+    )
     # --- execution -------------------------------------------------------------------------
     chunk_windows: int = _field(
         128, "windows processed in one compiled batch at most (bounds memory)", static=True
@@ -390,6 +455,23 @@ class Params:
             "grid_hit_log_odds": np.isfinite(self.grid_hit_log_odds) and self.grid_hit_log_odds > 0,
             "grid_miss_log_odds": np.isfinite(self.grid_miss_log_odds) and self.grid_miss_log_odds > 0,
             "grid_max_cells": self.grid_max_cells >= 1,
+            "map_companions": self.map_companions >= 1,
+            "map_keyframe_m": np.isfinite(self.map_keyframe_m) and self.map_keyframe_m > 0,
+            "map_keyframe_rad": np.isfinite(self.map_keyframe_rad) and self.map_keyframe_rad > 0,
+            "map_keyframe_s": self.map_keyframe_s > 0,
+            "map_loop_m": np.isfinite(self.map_loop_m) and self.map_loop_m >= 0,
+            "map_loop_edges": self.map_loop_edges >= 0,
+            "map_reach_m": np.isfinite(self.map_reach_m) and self.map_reach_m > 0,
+            "map_delta0_m": np.isfinite(self.map_delta0_m) and self.map_delta0_m > 0,
+            "map_delta_per_range": np.isfinite(self.map_delta_per_range) and self.map_delta_per_range >= 0,
+            "map_delta_per_turn": np.isfinite(self.map_delta_per_turn) and self.map_delta_per_turn >= 0,
+            "map_through": np.isfinite(self.map_through) and self.map_through > 0,
+            "map_hit_weight": np.isfinite(self.map_hit_weight) and self.map_hit_weight >= 0,
+            "map_min_incidence_rad": np.isfinite(self.map_min_incidence_rad) and 0 <= self.map_min_incidence_rad < 1.5,
+            "map_threshold": bool(np.isfinite(self.map_threshold)),
+            "map_field_cap": np.isfinite(self.map_field_cap) and self.map_field_cap > 0,
+            "map_smooth_weight": np.isfinite(self.map_smooth_weight) and self.map_smooth_weight >= 0,
+            "map_motion_weight": np.isfinite(self.map_motion_weight) and self.map_motion_weight >= 0,
         }
         for name, ok in checks.items():
             if not ok:
@@ -597,6 +679,16 @@ class NumericParams(NamedTuple):
     smooth_radius_m: Any  # () metres
     smooth_per_range: Any  # () metres per metre of range
     smooth_contrast: Any  # () multiples of delta
+    map_delta0_m: Any  # () metres
+    map_delta_per_range: Any  # () metres per metre of range
+    map_delta_per_turn: Any  # () metres per radian per scan per metre of range
+    map_through: Any  # () multiples of the map delta
+    map_min_incidence_rad: Any  # () radians
+    map_hit_weight: Any  # () keyframes per keyframe
+    map_threshold: Any  # () keyframes
+    map_field_cap: Any  # () keyframes
+    map_smooth_weight: Any  # () keyframes
+    map_motion_weight: Any  # () keyframes
 
 
 #: Unit of each numeric parameter (``dynslam sweep --list``).
@@ -623,6 +715,16 @@ NUMERIC_UNITS = {
     "smooth_radius_m": "m",
     "smooth_per_range": "m/m of range",
     "smooth_contrast": "multiples of delta",
+    "map_delta0_m": "m",
+    "map_delta_per_range": "m/m of range",
+    "map_delta_per_turn": "m/(rad m of range)",
+    "map_through": "multiples of the map delta",
+    "map_min_incidence_rad": "rad",
+    "map_hit_weight": "keyframes per keyframe",
+    "map_threshold": "keyframes",
+    "map_field_cap": "keyframes",
+    "map_smooth_weight": "keyframes",
+    "map_motion_weight": "keyframes",
 }
 
 DEFAULT_PARAMS = Params()

@@ -15,7 +15,9 @@ from .config import NumericParams, Params
 from .core.energy import energy_terms
 from .core.features import WindowFeatures, observed_median, point_features, window_features
 from .core.projective import projective_features
-from .core.windows import PointWindowBatch, WindowBatch, gather_point_windows, gather_windows, window_indices
+from .core.permanence import FAR_M, long_evidence, map_energy_terms, map_matches
+from .core.windows import (MapBatch, PointWindowBatch, WindowBatch, gather_map_windows, gather_point_windows,
+                           gather_windows, turn_per_scan, window_indices)
 from .errors import ConfigError, InputError
 from .log import CloudLog, LaserLog
 from .poses import prepare_log
@@ -26,19 +28,23 @@ __all__ = [
     "Classification", "classify", "classify_log", "classify_cloud_log", "initial_labels",
     "classify_windows", "classify_windows_sweep", "classify_point_windows", "classify_log_sweep",
     "SweepClassification", "chunk_for", "grid_chunk_for", "window_bytes", "window_mesh", "label_window",
-    "static_options", "WindowEvidence", "window_evidence",
+    "static_options", "WindowEvidence", "window_evidence", "label_map", "classify_map_windows", "map_pass", "map_reach",
+    "map_options",
 ]
 
 
 class Classification(NamedTuple):
     """What :func:`classify_log` returns: labels per beam and per-window solver figures."""
 
-    labels: np.ndarray  # (n_scans, n_beams) int8: 0 static, 1 dynamic, -1 no return
+    labels: np.ndarray  # (n_scans, n_beams) int8: 0 static, 1 dynamic (moving within its window), -1 no return
     energy: np.ndarray  # (n_scans,) float32 energy reached in the scan's window
     iterations: np.ndarray  # (n_scans,) int32 solver iterations
     status: np.ndarray  # (n_scans,) int32 solver status (0 converged)
     n_players: np.ndarray  # (n_scans,) int32 players in the scan's window
     params: Params
+    # (n_scans, n_beams) int8: 1 not a permanent part of the world (moving now, or where other times
+    # of the log see free space), 0 permanent, -1 no return; None with map_labels off
+    map_labels: np.ndarray | None = None
 
 
 def player_evidence(feats: WindowFeatures, evidence: str) -> jnp.ndarray:
@@ -90,6 +96,79 @@ def label_window(feats: WindowFeatures, valid_ref, num: NumericParams, key, *, s
     other = jnp.int8(1 if unmatched == "dynamic" else 0)
     labels = jnp.where(valid_ref, jnp.where(feats.player, res.labels, other), jnp.int8(-1))
     return labels.astype(jnp.int8), res.energy, res.iterations, res.status, jnp.sum(feats.player, dtype=jnp.int32)
+
+
+def label_map(m, valid, motion, num: NumericParams, key, *, solver, max_iter, smooth_span, nonempty=False):
+    """Map labels (n,) int8 of one scan from its long-horizon matches ``m``
+    (:class:`~dynslam_jax.core.permanence.MapMatches`) and window labels ``motion`` (n,) 0/1:
+    the map energy (:func:`~dynslam_jax.core.permanence.map_energy_terms`) minimised by
+    ``solver`` from its threshold start. Returns labels (1 not permanent, 0 permanent, -1 no
+    return), energy, iterations, status."""
+    terms = map_energy_terms(m.points, valid, long_evidence(m, num), motion, num, span=smooth_span)
+    x0 = (valid & (terms.h < 0)).astype(jnp.int8)
+    d = None
+    if REGISTRY[solver].needs_d:  # k-means clusters the long-horizon distances (map deltas)
+        delta = num.map_delta0_m + (num.map_delta_per_range + num.map_delta_per_turn * m.turn[:, None]) * m.rho
+        d = jnp.where(m.observed, jnp.minimum(m.dist, FAR_M) / delta, 0.0)
+    res = solve_couplings(terms.J, valid, x0, jnp.ones(valid.shape, terms.J.dtype), key, method=solver,
+                          max_iter=max_iter, nonempty=nonempty, d=d, staticness=-terms.h, h=terms.h)
+    labels = jnp.where(valid, res.labels, jnp.int8(-1))
+    return labels.astype(jnp.int8), res.energy, res.iterations, res.status
+
+
+_MAP = ("solver", "max_iter", "smooth_span", "search_beams")
+
+
+@partial(jax.jit, static_argnames=_MAP)
+def classify_map_windows(batch: MapBatch, angles, reach_m, num: NumericParams, keys, *, solver, max_iter,
+                         smooth_span, search_beams):
+    """Map labels of a batch of scans (:class:`~dynslam_jax.core.windows.MapBatch`), compiled
+    once per shape. Returns labels (C, B) int8, energy (C,), iterations (C,), status (C,)."""
+    def one(row, key):
+        ranges_ref, valid_ref, ranges_nbr, valid_nbr, rel_pose, present, motion, turn_ref, turn_nbr = row
+        m = map_matches(ranges_ref, valid_ref, ranges_nbr, valid_nbr, rel_pose, present, angles, reach_m, num,
+                        turn_ref, turn_nbr, search_beams=search_beams)
+        return label_map(m, valid_ref, motion, num, key, solver=solver, max_iter=max_iter, smooth_span=smooth_span)
+
+    return jax.vmap(one)(tuple(batch), keys)
+
+
+def map_reach(log: LaserLog, params: Params) -> float:
+    """The farthest range a long-horizon companion judges an endpoint at: ``map_reach_m``, or
+    less where the log's sensor reaches less (its longest valid range), so that a place beyond
+    the sensor's range is never taken for free space."""
+    longest = float(log.ranges_m[log.valid].max()) if log.valid.any() else 0.0
+    return min(params.map_reach_m, 0.95 * longest)
+
+
+def map_options(params: Params) -> dict:
+    """The static options of :func:`classify_map_windows` from ``params``."""
+    return dict(solver=params.solver, max_iter=_max_iter(params), smooth_span=params.smooth_span,
+                search_beams=params.search_beams)
+
+
+def map_pass(log: LaserLog, labels: np.ndarray, params: Params, *, mesh=None, chunk: int | None = None,
+             seed: int = 0, progress: Callable[[int, int], None] | None = None) -> np.ndarray:
+    """(n_scans, n_beams) int8 map labels of ``log`` (its poses the classifier's, e.g.
+    ``prepare_log``'s) given its window ``labels``: map poses and long-horizon companions
+    (:mod:`dynslam_jax.horizon`), then :func:`classify_map_windows` in chunks."""
+    from .horizon import long_companions, map_poses, with_poses
+
+    mlog = with_poses(log, map_poses(log, params).poses)
+    comp = long_companions(mlog, mlog.laser_poses, params)
+    turn = turn_per_scan(log.laser_poses)
+    ref = np.arange(log.n_scans)
+    chunk = chunk or _chunk_size(len(ref), chunk_for(log.n_beams, params, devices=_mesh_size(mesh)), _mesh_size(mesh))
+    angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
+    reach = np.float32(map_reach(log, params))
+    num, opts = params.numeric(), map_options(params)
+
+    def run(start, stop, keys):
+        batch = gather_map_windows(mlog, ref[start:stop], comp[start:stop], labels, pad_to=chunk, turn=turn)
+        return classify_map_windows(_place(batch, mesh), angles, reach, num, _place(keys, mesh), **opts)[:1]
+
+    (out,) = _run_chunks(len(ref), chunk, seed + 1, run, progress)
+    return out
 
 
 _SOLVE = ("solver", "max_iter", "init", "unmatched", "static_group", "nonempty", "smooth_span", "evidence",
@@ -355,8 +434,14 @@ def classify_log(
         batch = gather_windows(log, ref[start:stop], nbr[start:stop], pad_to=chunk)
         return classify_windows(_place(batch, mesh), angles, num, _place(keys, mesh), **static)
 
-    out = _run_chunks(len(ref), chunk, seed, run, progress)
-    return Classification(*out, params)
+    if not params.map_labels:
+        return Classification(*_run_chunks(len(ref), chunk, seed, run, progress), params)
+    n = len(ref)
+    # progress counts the window pass and the map pass as one scan each
+    out = _run_chunks(n, chunk, seed, run, None if progress is None else (lambda d, t: progress(d, 2 * t)))
+    maps = map_pass(log, out[0], params, mesh=mesh, chunk=chunk, seed=seed,
+                    progress=None if progress is None else (lambda d, t: progress(t + d, 2 * t)))
+    return Classification(*out, params, maps)
 
 
 class WindowEvidence(NamedTuple):

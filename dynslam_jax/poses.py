@@ -35,12 +35,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from .core.features import endpoints
-from .core.projective import align_companion
+from .core.projective import align_companion, local_match, to_companion
 from .core.windows import relative_poses
 from .log import LaserLog
 
 __all__ = [
-    "PoseRefinement", "align_consecutive", "refine_poses", "compose", "TimeOffset", "estimate_time_offset",
+    "PoseRefinement", "align_consecutive", "align_pairs", "refine_poses", "compose", "TimeOffset", "estimate_time_offset",
     "apply_time_offset", "interpolate_poses", "prepare_log",
 ]
 
@@ -72,6 +72,59 @@ def _align_batch(ranges_ref, valid_ref, ranges_nbr, valid_nbr, init, angles, ker
                                gate_m=gate_m, edge_per_range=edge_per_range)
 
     return jax.vmap(one)(ranges_ref, valid_ref, ranges_nbr, valid_nbr, init)
+
+
+@partial(jax.jit, static_argnames=("iterations", "search_beams"))
+def _align_checked(ranges_ref, valid_ref, ranges_nbr, valid_nbr, init, angles, kernel_m, gate_m, edge_max_m,
+                   edge_per_range, occlusion_margin_m, inlier_m, *, iterations, search_beams):
+    """:func:`_align_batch`, and the share of the reference's visible points within ``inlier_m``
+    of the other scan's surface at the aligned pose."""
+    def one(r0, v0, r1, v1, p0):
+        q = endpoints(r0, angles, jnp.zeros((3,), r0.dtype))
+        opts = dict(search_beams=search_beams, edge_max_m=edge_max_m, occlusion_margin_m=occlusion_margin_m,
+                    edge_per_range=edge_per_range)
+        pose = align_companion(q, v0, r1, v1, angles, p0, iterations=iterations, kernel_m=kernel_m, gate_m=gate_m,
+                               **opts)
+        mt = local_match(to_companion(jnp.where(v0[:, None], q, 0.0), pose), v0, jnp.where(v1, r1, 0.0), v1, angles,
+                         **opts)
+        seen = mt.visible & v0
+        share = jnp.sum(seen & (mt.dist <= inlier_m)) / jnp.maximum(jnp.sum(seen), 1)
+        return pose, share
+
+    return jax.vmap(one)(ranges_ref, valid_ref, ranges_nbr, valid_nbr, init)
+
+
+#: The search of the pair alignments (the map poses' graph edges).
+PAIR_SEARCH_BEAMS = 3
+PAIR_ITERATIONS = 8
+PAIR_CHUNK = 128  # pairs per compiled call (padded)
+
+
+def align_pairs(log: LaserLog, first: np.ndarray, second: np.ndarray, init: np.ndarray, params, *,
+                inlier_m: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+    """Aligned poses (m, 3) of scans ``second`` in the frames of scans ``first`` (m,), started
+    from ``init`` (m, 3), and the share (m,) of each first scan's visible points within
+    ``inlier_m`` of the second scan's surface after the alignment (the robust point-to-line ICP
+    of the consecutive alignment: :data:`PAIR_SEARCH_BEAMS` beams either
+    side, :data:`PAIR_ITERATIONS` steps), in calls of :data:`PAIR_CHUNK` pairs."""
+    first, second = np.asarray(first, np.int64), np.asarray(second, np.int64)
+    if len(first) == 0:
+        return np.zeros((0, 3)), np.zeros(0)
+    angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
+    chunk = PAIR_CHUNK  # one shape, one compilation
+    f32 = np.float32
+    poses, shares = [], []
+    for start in range(0, len(first), chunk):
+        part = np.arange(start, min(start + chunk, len(first)))
+        sel = np.concatenate([part, np.full(chunk - len(part), part[-1])])
+        a, b = first[sel], second[sel]
+        pose, share = _align_checked(
+            log.ranges_m[a], log.valid[a], log.ranges_m[b], log.valid[b], init[sel].astype(f32), angles,
+            f32(params.pose_kernel_m), f32(0.5), f32(params.edge_max_m), f32(params.edge_per_range),
+            f32(params.occlusion_margin_m), f32(inlier_m), iterations=PAIR_ITERATIONS, search_beams=PAIR_SEARCH_BEAMS)
+        poses.append(np.asarray(pose, np.float64)[: len(part)])
+        shares.append(np.asarray(share, np.float64)[: len(part)])
+    return np.concatenate(poses), np.concatenate(shares)
 
 
 def align_consecutive(log: LaserLog, params, *, gap: int = 1, first: np.ndarray | None = None

@@ -49,15 +49,17 @@ from ._implicit import fixed_point
 from .config import NumericParams, Params
 from .core.energy import energy_terms
 from .core.features import associate, dist_features, endpoints
+from .core.permanence import FAR_M, MapMatches, long_evidence, map_energy_terms, map_matches
 from .core.projective import WindowMatches, match_features, projective_matches
-from .core.windows import gather_windows, window_indices
+from .core.windows import gather_map_windows, gather_windows, turn_per_scan, window_indices
 from .errors import ConfigError
 from .log import LaserLog
 
 __all__ = [
     "TrainWindows", "Softness", "TUNABLE", "DEFAULT_TUNED", "TRAIN_SCENES", "PAPER_TUNED", "prepare_windows", "concat_windows",
     "soft_dynamic", "scene_windows", "write_params", "batch_loss", "tune", "TuneResult", "to_theta", "from_theta",
-    "loss_surface", "agreement", "hard_labels", "tuned_names", "group_windows", "paper_start",
+    "loss_surface", "agreement", "hard_labels", "tuned_names", "group_windows", "paper_start", "MAP_TUNED", "OBJECTIVES",
+    "soft_permanence", "hard_map_labels",
 ]
 
 DIST_CLIP_M = 10.0  # distances beyond this are "no match" whatever the gate (keeps d finite)
@@ -82,6 +84,16 @@ TUNABLE: dict[str, str] = {
     "smooth_contrast": "log",
     "mf_temperature": "log",
     "mf_prior": "log",
+    "map_delta0_m": "log",
+    "map_delta_per_range": "log",
+    "map_delta_per_turn": "log",
+    "map_through": "log",
+    "map_hit_weight": "log",
+    "map_min_incidence_rad": "log",
+    "map_threshold": "id",
+    "map_field_cap": "log",
+    "map_smooth_weight": "log",
+    "map_motion_weight": "log",
 }
 #: What ``dynslam tune`` changes by default (the projective pipeline): the uncertainty model,
 #: the evidence's threshold and the weights of the energy's three terms.
@@ -95,6 +107,13 @@ TRAIN_SCENES = ("corridor", "crowd", "street", "stop_and_go", "follow", "office"
                 "turning_static", "hall")
 #: ... and with the nearest-endpoint association (the paper's), whose other terms it lacks.
 PAPER_TUNED = ("gate_radius_m", "delta0_m", "delta_per_m", "sigma_min", "init_threshold")
+#: The map energy's numbers (``dynslam tune --objective map`` or ``both``): its uncertainty model,
+#: what seeing through is, the long-horizon field's threshold and the weights of its terms.
+MAP_TUNED = ("map_delta0_m", "map_delta_per_range", "map_delta_per_turn", "map_through", "map_hit_weight", "map_threshold",
+             "map_smooth_weight", "map_motion_weight")
+#: Objectives of :func:`tune`: the window labels against the instantaneous truth, the map labels
+#: against the map truth, or the sum of the two losses.
+OBJECTIVES = ("labels", "map", "both")
 
 
 def paper_start(params: Params | None = None) -> Params:
@@ -122,10 +141,14 @@ class Softness(NamedTuple):
     threshold: float = 0.1  # unitless: width of the initial-threshold sigmoid
     max_iter: int = 60  # mean-field iterations bound
     damping: float = 0.5
+    map_through: float = 0.5  # map deltas: width of the seeing-through sigmoid (map labels)
 
 
 class TrainWindows(NamedTuple):
-    """Windows with their parameter-free part precomputed, and the truth of their reference scan."""
+    """Windows with their parameter-free part precomputed, and the truth of their reference scan.
+
+    The map fields hold the reference scan's long-horizon association (M companions; M = 0 and
+    a map truth of -1 where :func:`prepare_windows` was given no map truth)."""
 
     dist: np.ndarray  # (W, t, B) float32 distances to each companion, metres (clipped)
     observed: np.ndarray  # (W, t, B) bool companions that observe each beam (nearest: all)
@@ -134,6 +157,14 @@ class TrainWindows(NamedTuple):
     valid: np.ndarray  # (W, B) bool reference beams with a return
     travelled_m: np.ndarray  # (W, t) float32
     truth: np.ndarray  # (W, B) int8 true labels of the reference scan
+    map_dist: np.ndarray  # (W, M, B) float32 metres to each long-horizon companion's surface (clipped)
+    map_point_dist: np.ndarray  # (W, M, B) float32 metres to its nearest endpoint (clipped)
+    map_beyond: np.ndarray  # (W, M, B) float32 metres its beams reach past the endpoint (clipped)
+    map_observed: np.ndarray  # (W, M, B) bool
+    map_rho: np.ndarray  # (W, M, B) float32 metres from each long-horizon companion's laser
+    map_turn: np.ndarray  # (W, M) float32 radians per scan the scan and each companion turn, summed
+    map_facing: np.ndarray  # (W, M, B) float32 |cos| of each companion's ray to the endpoint's surface normal
+    map_truth: np.ndarray  # (W, B) int8 map truth of the reference scan (1 not permanent)
 
 
 @partial(jax.jit, static_argnames=("association", "search_beams", "align_iterations"))
@@ -151,11 +182,48 @@ def _match_batch(batch, angles, num, *, association, search_beams, align_iterati
     return jax.vmap(one)(*batch)
 
 
-def prepare_windows(log: LaserLog, truth: np.ndarray, params: Params | int | None = None, *, chunk: int = 64
-                    ) -> TrainWindows:
+@partial(jax.jit, static_argnames=("search_beams",))
+def _map_match_batch(batch, angles, reach_m, num, *, search_beams):
+    def one(ranges_ref, valid_ref, ranges_nbr, valid_nbr, rel_pose, present, motion, turn_ref, turn_nbr):
+        m = map_matches(ranges_ref, valid_ref, ranges_nbr, valid_nbr, rel_pose, present, angles, reach_m, num,
+                        turn_ref, turn_nbr, search_beams=search_beams)
+        far = jnp.float32(FAR_M)
+        return (jnp.minimum(m.dist, far), jnp.minimum(m.point_dist, far), jnp.clip(m.beyond, -far, far), m.observed,
+                m.rho, m.turn, m.facing)
+
+    return jax.vmap(one)(*batch)
+
+
+def _map_matches(log: LaserLog, params: Params, chunk: int) -> tuple[np.ndarray, ...]:
+    """The long-horizon association of every scan of a prepared ``log`` (map poses, companions),
+    as the classifier's map pass forms it: (dist, point_dist, beyond, observed, rho) (n_scans, M, B)
+    each, turn (n_scans, M) and facing (n_scans, M, B)."""
+    from .horizon import long_companions, map_poses, with_poses
+    from .pipeline import map_reach
+
+    mlog = with_poses(log, map_poses(log, params).poses)
+    comp = long_companions(mlog, mlog.laser_poses, params)
+    angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
+    reach = np.float32(map_reach(log, params))
+    ref = np.arange(log.n_scans)
+    parts = []
+    none = np.zeros(log.ranges_m.shape, np.int8)
+    turn = turn_per_scan(log.laser_poses)
+    for start in range(0, len(ref), chunk):
+        stop = min(start + chunk, len(ref))
+        b = gather_map_windows(mlog, ref[start:stop], comp[start:stop], none, pad_to=chunk, turn=turn)
+        out = _map_match_batch(tuple(b), angles, reach, params.numeric(), search_beams=params.search_beams)
+        parts.append([np.asarray(a)[: stop - start] for a in out])
+    return tuple(np.concatenate(x) for x in zip(*parts))
+
+
+def prepare_windows(log: LaserLog, truth: np.ndarray, params: Params | int | None = None, *, chunk: int = 64,
+                    map_truth: np.ndarray | None = None) -> TrainWindows:
     """Every window of ``log`` as the classifier forms them with ``params`` (poses prepared,
     windows placed, association computed), with the truth (n_scans, n_beams) of each reference
-    scan. An int ``params`` is a window length with the default parameters otherwise."""
+    scan. An int ``params`` is a window length with the default parameters otherwise. With
+    ``map_truth`` (n_scans, n_beams), each reference scan's long-horizon association too (the
+    map labels' training data)."""
     from .poses import prepare_log
 
     if params is None or isinstance(params, int):
@@ -173,12 +241,26 @@ def prepare_windows(log: LaserLog, truth: np.ndarray, params: Params | int | Non
                            search_beams=params.search_beams, align_iterations=params.align_iterations)
         parts.append([np.asarray(a)[: stop - start] for a in out] + [b.travelled_m[: stop - start]])
     dist, observed, turned, points, travelled = (np.concatenate(x) for x in zip(*parts))
+    if map_truth is not None:
+        if map_truth.shape != log.ranges_m.shape:
+            raise ConfigError(f"map truth has shape {map_truth.shape}, the log {log.ranges_m.shape}")
+        mdist, mpd, mbey, mobs, mrho, mturn, mface = (a[ref] for a in _map_matches(log, params, chunk))
+        mtruth = map_truth[ref].astype(np.int8)
+    else:
+        shape = (len(ref), 0, log.n_beams)
+        mdist, mpd, mbey, mrho = (np.zeros(shape, np.float32) for _ in range(4))
+        mobs = np.zeros(shape, bool)
+        mturn = np.zeros(shape[:2], np.float32)
+        mface = np.zeros(shape, np.float32)
+        mtruth = np.full((len(ref), log.n_beams), -1, np.int8)
     return TrainWindows(dist.astype(np.float32), observed, turned.astype(np.float32), points.astype(np.float32),
-                        log.valid[ref], travelled.astype(np.float32), truth[ref].astype(np.int8))
+                        log.valid[ref], travelled.astype(np.float32), truth[ref].astype(np.int8),
+                        mdist.astype(np.float32), mpd.astype(np.float32), mbey.astype(np.float32), mobs,
+                        mrho.astype(np.float32), mturn.astype(np.float32), mface.astype(np.float32), mtruth)
 
 
 def concat_windows(parts: list[TrainWindows]) -> TrainWindows:
-    shapes = {p.dist.shape[1:] for p in parts}
+    shapes = {(p.dist.shape[1:], p.map_dist.shape[1:]) for p in parts}
     if len(shapes) != 1:
         raise ConfigError(f"windows of different shapes (window, beams) cannot be batched together: {sorted(shapes)}")
     return TrainWindows(*(np.concatenate(x) for x in zip(*parts)))
@@ -258,20 +340,60 @@ def _rows(batch):
     return batch[:6]
 
 
-def batch_loss(theta: dict, batch: tuple, params: Params, soft: Softness = Softness(), *, implicit: bool = True):
-    """Class-balanced binary cross entropy of the batch's beams with a return in the truth.
+def _map_rows(batch):
+    return batch[7:14]
 
-    batch: the fields of a :class:`TrainWindows` of C windows, as arrays.
-    """
-    truth = batch[6]
-    num = _numeric(params, theta)
-    p = jax.vmap(lambda *row: soft_dynamic(row, num, params, soft, implicit=implicit))(*_rows(batch))
+
+def soft_permanence(row, map_row, motion, num: NumericParams, params: Params, soft: Softness, *,
+                    implicit: bool = True):
+    """P(not permanent) (B,) of the reference beams of one training window: the map energy
+    (:func:`~dynslam_jax.core.permanence.map_energy_terms`) of its long-horizon association
+    ``map_row`` (dist, observed, rho) with a soft seeing-through count, the window's P(dynamic)
+    ``motion`` (B,) as its motion field, and the mean-field fixed point of :func:`soft_dynamic`
+    in place of the solver."""
+    points, valid = row[3], row[4]
+    dist, point_dist, beyond, observed, rho, turn, facing = map_row
+    m = MapMatches(dist, point_dist, beyond, observed, rho, turn, facing, points)
+    evidence = long_evidence(m, num, softness=soft.map_through)
+    terms = map_energy_terms(points, valid, evidence, motion, num, span=params.smooth_span)
+    J, h = terms.J, terms.h
+    r = jnp.sum(jnp.abs(J), axis=1) + jnp.abs(h)
+    inv_tr = 1.0 / (num.mf_temperature * jnp.maximum(r, 1e-12))
+    x0 = jax.nn.sigmoid(-h / soft.threshold)
+    prior = num.mf_prior * (2.0 * x0 - 1.0)
+    mf = fixed_point(_mean_field_map, (2.0 * x0 - 1.0).astype(J.dtype), (J, h, inv_tr, prior),
+                     max_iter=soft.max_iter, damping=soft.damping, implicit=implicit)
+    return jnp.where(valid, 0.5 * (1.0 + mf), 0.0)
+
+
+def _balanced_bce(p, truth):
     p = jnp.clip(p, 1e-6, 1.0 - 1e-6)
     dyn, sta = truth == 1, truth == 0
     l_dyn = jnp.sum(jnp.where(dyn, -jnp.log(p), 0.0)) / jnp.maximum(jnp.sum(dyn, dtype=p.dtype), 1.0)
     l_sta = jnp.sum(jnp.where(sta, -jnp.log1p(-p), 0.0)) / jnp.maximum(jnp.sum(sta, dtype=p.dtype), 1.0)
     has_dyn = jnp.any(dyn)
     return jnp.where(has_dyn, 0.5 * (l_dyn + l_sta), l_sta)
+
+
+def batch_loss(theta: dict, batch: tuple, params: Params, soft: Softness = Softness(), *, implicit: bool = True,
+               objective: str = "labels"):
+    """Class-balanced binary cross entropy of the batch's beams with a return in the truth.
+
+    batch: the fields of a :class:`TrainWindows` of C windows, as arrays. ``objective``
+    (:data:`OBJECTIVES`): 'labels' scores the window's P(dynamic) against the truth, 'map' the
+    map energy's P(not permanent) against the map truth (its motion field fed with the window's
+    P(dynamic), so the gradient reaches the window's parameters too), 'both' the sum.
+    """
+    truth = batch[6]
+    num = _numeric(params, theta)
+    p = jax.vmap(lambda *row: soft_dynamic(row, num, params, soft, implicit=implicit))(*_rows(batch))
+    loss = _balanced_bce(p, truth)
+    if objective == "labels":
+        return loss
+    q = jax.vmap(lambda row, mrow, mo: soft_permanence(row, mrow, mo, num, params, soft, implicit=implicit))(
+        _rows(batch), _map_rows(batch), p)
+    map_loss = _balanced_bce(q, batch[14])
+    return map_loss if objective == "map" else loss + map_loss
 
 
 @partial(jax.jit, static_argnames=("params", "soft"))
@@ -325,6 +447,39 @@ def hard_labels(train: TrainWindows, params: Params, *, chunk: int = 64) -> np.n
         part = tuple(a[s:s + chunk] for a in train)
         b = tuple(jnp.asarray(a) for a in _pad(part, chunk))
         out.append(np.asarray(_hard_batch(b, num, static))[: len(part[0])])
+    return np.concatenate(out)
+
+
+@partial(jax.jit, static_argnames=("params",))
+def _hard_map_batch(batch, window_labels, num, params: Params):
+    """The hard classifier's map labels (C, B) of training windows (its map energy and solver on
+    their long-horizon association, its window labels as the motion field)."""
+    from .pipeline import label_map, map_options
+
+    opts = map_options(params)
+    opts.pop("search_beams")
+
+    def one(points, valid, mdist, mpd, mbey, mobs, mrho, mturn, mface, lab):
+        m = MapMatches(mdist, mpd, mbey, mobs, mrho, mturn, mface, points)
+        return label_map(m, valid, (lab == 1).astype(points.dtype), num, jax.random.PRNGKey(0), **opts)[0]
+
+    return jax.vmap(one)(batch[3], batch[4], *batch[7:14], window_labels)
+
+
+def hard_map_labels(train: TrainWindows, params: Params, *, chunk: int = 64, window_labels=None) -> np.ndarray:
+    """(W, B) map labels the classifier gives the reference beams of the training windows
+    (``window_labels`` (W, B): their window labels; default :func:`hard_labels`)."""
+    if train.map_dist.shape[1] == 0:
+        raise ConfigError("these training windows have no long-horizon association (prepare_windows without map_truth)")
+    lab = hard_labels(train, params, chunk=chunk) if window_labels is None else window_labels
+    num = params.numeric()
+    static = _static_part(params)
+    out = []
+    for s in range(0, len(train.dist), chunk):
+        part = tuple(a[s:s + chunk] for a in train)
+        padded = _pad(part + (lab[s:s + chunk],), chunk)
+        b = tuple(jnp.asarray(a) for a in padded[:-1])
+        out.append(np.asarray(_hard_map_batch(b, jnp.asarray(padded[-1]), num, static))[: len(part[0])])
     return np.concatenate(out)
 
 
@@ -383,8 +538,12 @@ def tune(
     soft: Softness = Softness(),
     callback=None,
     average: float = 0.2,
+    objective: str = "labels",
 ) -> TuneResult:
     """Adam on the surrogate's loss over random batches of ``batch`` training windows.
+
+    ``objective`` (:data:`OBJECTIVES`): what the loss scores (:func:`batch_loss`); 'map' and
+    'both' need windows prepared with a map truth.
 
     ``train`` must come from :func:`prepare_windows` with the same association options as
     ``params`` (default: the defaults); a list holds groups of windows of different shapes
@@ -413,13 +572,17 @@ def tune(
     groups = [g for g in groups if len(g.dist)]
     if not groups:
         raise ConfigError("no training windows")
+    if objective not in OBJECTIVES:
+        raise ConfigError(f"objective {objective!r}: expected one of {', '.join(OBJECTIVES)}")
+    if objective != "labels" and any(g.map_dist.shape[1] == 0 for g in groups):
+        raise ConfigError(f"objective {objective!r} needs windows prepared with their map truth")
     theta = to_theta(params, names)
     opt = optax.adam(lr)
     state = opt.init(theta)
 
     @jax.jit
     def step(theta, state, b):
-        loss, grad = jax.value_and_grad(batch_loss)(theta, b, params, soft)
+        loss, grad = jax.value_and_grad(batch_loss)(theta, b, params, soft, objective=objective)
         grad = jax.tree.map(lambda g: jnp.where(jnp.isfinite(g), g, 0.0), grad)
         with jax.numpy_dtype_promotion("standard"):  # optax mixes Python floats and int32 counts
             updates, state = opt.update(grad, state, theta)
@@ -449,25 +612,27 @@ def tune(
 
 
 def group_windows(parts: list[TrainWindows]) -> list[TrainWindows]:
-    """Windows grouped by shape (window length, beams): one :class:`TrainWindows` per shape."""
+    """Windows grouped by shape (window length, beams, long-horizon companions): one
+    :class:`TrainWindows` per shape."""
     by_shape: dict = {}
     for p in parts:
-        by_shape.setdefault(p.dist.shape[1:], []).append(p)
+        by_shape.setdefault((p.dist.shape[1:], p.map_dist.shape[1:]), []).append(p)
     return [concat_windows(v) for _, v in sorted(by_shape.items())]
 
 
 def scene_windows(scenes: list[str], seeds: list[int], params: Params | int | None = None, *,
-                  every: int = 1) -> list[TrainWindows]:
+                  every: int = 1, map_truth: bool = False) -> list[TrainWindows]:
     """Training windows of the simulated scene families ``scenes`` with each of ``seeds``, as
-    :func:`prepare_windows` forms them with ``params`` (every ``every``-th window), grouped by
-    shape (:func:`group_windows`)."""
+    :func:`prepare_windows` forms them with ``params`` (every ``every``-th window; with
+    ``map_truth``, their long-horizon association and map truth too), grouped by shape
+    (:func:`group_windows`)."""
     from .sim import make_scene
 
     parts = []
     for name in scenes:
         for seed in seeds:
             sc = make_scene(name, seed)
-            w = prepare_windows(sc.log, sc.truth, params)
+            w = prepare_windows(sc.log, sc.truth, params, map_truth=sc.map_truth if map_truth else None)
             parts.append(TrainWindows(*(a[::every] for a in w)))
     return group_windows(parts)
 

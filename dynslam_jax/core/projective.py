@@ -47,6 +47,9 @@ class ProjectiveMatch(NamedTuple):
     foot: jnp.ndarray  # (n, 2) closest point on the companion's surface, companion frame
     is_line: jnp.ndarray  # (n,) bool, the closest element is a segment
     visible: jnp.ndarray  # (n,) bool, inside the field of view and not occluded
+    point_dist: jnp.ndarray  # (n,) metres to the nearest companion endpoint around the bearing (+inf: none)
+    beyond: jnp.ndarray  # (n,) metres the two beams either side of the bearing reach past the point (the
+    #   shorter of the two; +inf where neither returns): > 0 where the companion sees past it
 
 
 def to_companion(q: jnp.ndarray, pose: jnp.ndarray) -> jnp.ndarray:
@@ -175,6 +178,7 @@ def _match_rows(qc, q_valid, ranges, valid, angles, edge_max_m, occlusion_margin
 
     edge_max_m, edge_per_range = edge_max_m[:, None], edge_per_range[:, None]
     best = jnp.full(qx.shape, jnp.inf, dtype)
+    best_pt = best
     zero = jnp.zeros(qx.shape, dtype)
     fx, fy, nx, ny = zero, zero, zero, zero
     is_line = jnp.zeros(qx.shape, bool)
@@ -186,6 +190,7 @@ def _match_rows(qc, q_valid, ranges, valid, angles, edge_max_m, occlusion_margin
         r_cols[o] = cr
         ok = jnp.isfinite(cr)
         d2 = jnp.where(ok, (qx - cx) ** 2 + (qy - cy) ** 2, jnp.inf)  # the point itself
+        best_pt = jnp.minimum(best_pt, d2)
         take = d2 < best
         best, fx, fy = jnp.where(take, d2, best), jnp.where(take, cx, fx), jnp.where(take, cy, fy)
         nx, ny, is_line = jnp.where(take, 0.0, nx), jnp.where(take, 0.0, ny), is_line & ~take
@@ -213,7 +218,9 @@ def _match_rows(qc, q_valid, ranges, valid, angles, edge_max_m, occlusion_margin
     r_near = jnp.where(nearest == b, r_cols[0], r_cols[1])
     occluded = r_near < rho - occlusion_margin_m[:, None]
     dist = jnp.where(q_valid, jnp.sqrt(best), jnp.inf)
-    return dist, normal, foot, is_line, q_valid & in_fov & ~occluded
+    point_dist = jnp.where(q_valid, jnp.sqrt(best_pt), jnp.inf)
+    beyond = jnp.minimum(r_cols[0], r_cols[1]) - rho  # beams b and b + 1 bracket the bearing
+    return dist, normal, foot, is_line, q_valid & in_fov & ~occluded, point_dist, beyond
 
 
 def own_endpoints(ranges: jnp.ndarray, angles: jnp.ndarray) -> jnp.ndarray:

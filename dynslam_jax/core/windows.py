@@ -17,7 +17,7 @@ from ..log import LaserLog
 PLACEMENTS = ("forward", "centered", "past")
 
 __all__ = [
-    "PLACEMENTS", "window_back", "WindowBatch", "PointWindowBatch", "window_indices", "relative_poses", "path_length",
+    "PLACEMENTS", "window_back", "WindowBatch", "MapBatch", "gather_map_windows", "turn_per_scan", "PointWindowBatch", "window_indices", "relative_poses", "path_length",
     "gather_windows", "gather_point_windows",
 ]
 
@@ -124,6 +124,55 @@ def gather_windows(
             return np.concatenate([a, np.zeros((extra,) + a.shape[1:], a.dtype)])
 
         batch = WindowBatch(*(pad(a) for a in batch))
+    return batch
+
+
+class MapBatch(NamedTuple):
+    """A batch of C scans with M long-horizon companions each (the map labels' windows)."""
+
+    ranges_ref: np.ndarray  # (C, B) float32 metres
+    valid_ref: np.ndarray  # (C, B) bool
+    ranges_nbr: np.ndarray  # (C, M, B) float32 metres
+    valid_nbr: np.ndarray  # (C, M, B) bool
+    rel_pose: np.ndarray  # (C, M, 3) float32 companion laser poses in the scan's frame
+    present: np.ndarray  # (C, M) bool: the companion exists
+    motion: np.ndarray  # (C, B) float32: the scan's window labels, 1 dynamic (moving within its window)
+    turn_ref: np.ndarray  # (C,) float32 radians the scan's laser turns per scan (a skewed sweep's distortion)
+    turn_nbr: np.ndarray  # (C, M) float32 the same of each companion
+
+
+def turn_per_scan(poses: np.ndarray) -> np.ndarray:
+    """(n_scans,) |rotation| of the laser between consecutive scans, radians, the mean of the
+    steps before and after each scan (a scan taken while turning is skewed by its sweep)."""
+    step = np.abs(np.angle(np.exp(1j * np.diff(poses[:, 2])))) if len(poses) > 1 else np.zeros(0)
+    before = np.concatenate([step[:1], step]) if len(step) else np.zeros(len(poses))
+    after = np.concatenate([step, step[-1:]]) if len(step) else np.zeros(len(poses))
+    return 0.5 * (before + after)
+
+
+def gather_map_windows(log: LaserLog, ref: np.ndarray, nbr: np.ndarray, labels: np.ndarray, *,
+                       pad_to: int | None = None, turn: np.ndarray | None = None) -> MapBatch:
+    """The arrays of scans ``ref`` (C,) and their long-horizon companions ``nbr`` (C, M) (-1:
+    none), on ``log``'s poses (the map poses), with their window ``labels`` (n_scans, B);
+    padded with empty scans to ``pad_to``. ``turn``: :func:`turn_per_scan` of the log (computed
+    here if not given)."""
+    present = nbr >= 0
+    safe = np.where(present, nbr, ref[:, None])
+    turn = turn_per_scan(log.laser_poses) if turn is None else turn
+    batch = MapBatch(
+        ranges_ref=log.ranges_m[ref],
+        valid_ref=log.valid[ref],
+        ranges_nbr=log.ranges_m[safe],
+        valid_nbr=log.valid[safe] & present[..., None],
+        rel_pose=relative_poses(log.laser_poses, ref, safe).astype(np.float32),
+        present=present,
+        motion=(labels[ref] == 1).astype(np.float32),
+        turn_ref=turn[ref].astype(np.float32),
+        turn_nbr=turn[safe].astype(np.float32),
+    )
+    n = len(ref)
+    if pad_to is not None and pad_to > n:
+        batch = MapBatch(*(np.concatenate([a, np.zeros((pad_to - n,) + a.shape[1:], a.dtype)]) for a in batch))
     return batch
 
 

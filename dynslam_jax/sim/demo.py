@@ -22,6 +22,9 @@ class Scene(NamedTuple):
     log: LaserLog  # what the robot records: odometry poses, noisy ranges
     truth: np.ndarray  # (n_scans, n_beams) int8: 1 beam hits a moving object, 0 static, -1 none
     true_poses: np.ndarray  # (n_scans, 3) true laser poses
+    # (n_scans, n_beams) int8: 1 the surface hit is not a permanent part of the world (a mover,
+    # moving at that instant or not; a fixture there for part of the log), 0 permanent, -1 none
+    map_truth: np.ndarray | None = None
 
 
 def _box(x0: float, y0: float, x1: float, y1: float) -> list[tuple[float, float, float, float]]:
@@ -96,4 +99,4 @@ def demo_scene(
         stamps=t.copy(),
         source=f"<demo scene seed={seed}>",
     )
-    return Scene(log, truth, true)
+    return Scene(log, truth, true, truth.copy())  # the one person never stands still

@@ -7,7 +7,10 @@ starting; the robot follows a polyline, or a :class:`~dynslam_jax.sim.trajectory
 kind (large scenes in chunks of neighbouring beams, against the walls they can reach), and
 labels it: 1 if the nearest surface it hits belongs to an object moving at that instant, 0 if
 it is static (walls, or a mover standing still), -1 if nothing returns (beyond the range, or a
-dropout). The :class:`Sensor` may have any field of view and a sweep time (skewed scans); the
+dropout). A second truth, the *map truth*, says whether that surface is a permanent part of the
+world: 1 for every mover that moves at some time of the log (standing or not at that instant)
+and for every *fixture* of the world that is there for only part of the log (furniture moved or
+removed, a door that closes), 0 for the rest. The :class:`Sensor` may have any field of view and a sweep time (skewed scans); the
 :class:`OdometryNoise` adds drift, errors that grow with the turn rate, and laser-odometry
 timing faults (a time offset, jittered stamps). Everything random is drawn from generators
 seeded by ``seed``, so a scene is the same every time.
@@ -29,7 +32,7 @@ from .trajectory import Trajectory
 
 __all__ = [
     "World", "Mover", "Sensor", "OdometryNoise", "Scene", "simulate", "follow_path",
-    "travelled", "odometry", "cast_scene", "sensor_angles", "LEG_RADIUS_M", "FINE_DT_S",
+    "travelled", "odometry", "cast_scene", "fixture_present", "sensor_angles", "LEG_RADIUS_M", "FINE_DT_S",
 ]
 
 LEG_RADIUS_M = 0.07  # a leg seen by a laser at knee height
@@ -44,11 +47,19 @@ OMEGA_REF_RAD_S = 1.0  # turn rate at which the slip terms of OdometryNoise have
 @dataclasses.dataclass(frozen=True)
 class World:
     """Static geometry, metres: segments (S, 4) x0 y0 x1 y1; pillars (P, 3) x y radius;
-    boxes (K, 5) x y heading_rad half_length half_width."""
+    boxes (K, 5) x y heading_rad half_length half_width.
+
+    ``fixtures`` (F, 5) are boxes like ``boxes`` that are there only from ``fixture_times[f, 0]``
+    until ``fixture_times[f, 1]`` (seconds, scene time; +-inf for always): furniture removed,
+    brought in or moved (two fixtures, one before and one after), a door leaf (a thin box across
+    the opening) while the door is shut. A fixture there for the whole log is permanent in the
+    map truth, any other is not."""
 
     segments: np.ndarray
     pillars: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 3)))
     boxes: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 5)))
+    fixtures: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 5)))
+    fixture_times: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 2)))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,6 +75,10 @@ class Mover:
       walk_s, stop_s, phase_s: moves for walk_s, stands for stop_s, repeatedly (stop_s = 0:
         always moving), the cycle shifted by phase_s.
       half_size_m: (half length, half width) of a car.
+      schedule_s, schedule_m: a timetable instead of the walk/stop cycle: the arc length along
+        the path (metres, from ``start_m``) at each of the increasing times (seconds), linear
+        in between and held outside; a falling arc length drives backwards (a car reversing
+        out of a parking space keeps its heading). Moving where the arc length changes.
     """
 
     kind: str
@@ -75,6 +90,22 @@ class Mover:
     stop_s: float = 0.0
     phase_s: float = 0.0
     half_size_m: tuple[float, float] = (2.25, 0.9)
+    schedule_s: tuple[float, ...] = ()
+    schedule_m: tuple[float, ...] = ()
+
+    def arc_at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Arc length moved since time 0 (N,) and whether moving (N,) at times t (N,): the
+        timetable if there is one, else :func:`travelled`."""
+        if not self.schedule_s:
+            return travelled(t, self.speed_mps, self.walk_s, self.stop_s, self.phase_s)
+        ts, ms = np.asarray(self.schedule_s, np.float64), np.asarray(self.schedule_m, np.float64)
+        if ts.shape != ms.shape or len(ts) < 2 or np.any(np.diff(ts) <= 0):
+            raise ValueError("Mover schedule: expected increasing times and one arc length per time")
+        s = np.interp(t, ts, ms) - np.interp(0.0, ts, ms)
+        seg = np.clip(np.searchsorted(ts, t, side="right") - 1, 0, len(ts) - 2)
+        rate = np.diff(ms) / np.diff(ts)
+        inside = (t >= ts[0]) & (t < ts[-1])
+        return s, inside & (np.abs(rate[seg]) > 1e-9)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -194,6 +225,17 @@ def follow_path(path: np.ndarray, s: np.ndarray, *, loop: bool) -> tuple[np.ndar
     return here, np.arctan2(step[:, 1], step[:, 0])
 
 
+def _along(path: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Position (N, 2) and heading (N,) at arc lengths s (N,) of an open polyline, clamped to its
+    ends; the heading is the path's own direction (a timetable may run the path backwards)."""
+    pts, cum = _polyline(path, False)
+    s = np.clip(s, 0.0, cum[-1])
+    ahead = _point_at(pts, cum, np.minimum(s + LOOKAHEAD_M, cum[-1]), False)
+    behind = _point_at(pts, cum, np.maximum(s - LOOKAHEAD_M, 0.0), False)
+    step = ahead - behind
+    return _point_at(pts, cum, s, False), np.arctan2(step[:, 1], step[:, 0])
+
+
 def travelled(t: np.ndarray, speed_mps: float, walk_s: float, stop_s: float, phase_s: float) -> tuple[np.ndarray, np.ndarray]:
     """Arc length moved since time 0 and whether moving, at times t (N,), for a walk/stop cycle."""
     if stop_s <= 0 or not math.isfinite(walk_s):
@@ -260,8 +302,11 @@ def _mover_states(movers: list[Mover], t: np.ndarray):
     """Leg circles (N, 2P, 2) with their person index, and car boxes (N, C, 2)/(N, C)."""
     legs, leg_owner, cars, car_heading, car_half, moving = [], [], [], [], [], []
     for idx, m in enumerate(movers):
-        s, mov = travelled(t, m.speed_mps, m.walk_s, m.stop_s, m.phase_s)
-        xy, heading = follow_path(m.path, m.start_m + s, loop=m.loop)
+        s, mov = m.arc_at(t)
+        if m.schedule_s:  # a timetable drives backwards too: the heading is the path's, not the travel's
+            xy, heading = _along(m.path, m.start_m + s)
+        else:
+            xy, heading = follow_path(m.path, m.start_m + s, loop=m.loop)
         moving.append(mov)
         if m.kind == "person":
             fwd = np.stack([np.cos(heading), np.sin(heading)], axis=1)
@@ -386,24 +431,35 @@ def _cast_static(fn, origins: np.ndarray, dirs: np.ndarray, *shape_args) -> np.n
 
 
 def cast_scene(world: World, movers: list[Mover], poses: np.ndarray, t: np.ndarray, angles: np.ndarray,
-               *, max_range_m: float = math.inf):
-    """True range (N, B) of every beam and whether the surface hit is an object moving at that
-    instant (N, B) bool.
+               *, max_range_m: float = math.inf, log_span_s: tuple[float, float] | None = None):
+    """True range (N, B) of every beam, whether the surface hit is an object moving at that
+    instant (N, B) bool, and whether it is not a permanent part of the world (N, B) bool: a
+    mover that moves at some time of ``log_span_s`` (default: the span of ``t``) or a fixture
+    that is not there for all of it.
 
     Either every beam of a scan at once: true laser poses (N, 3) at times t (N,); or skewed
     scans, each beam from its own pose and instant: poses (N, B, 3), t (N, B). ``angles`` (B,)
     are the beams in the laser frame. Walls beyond ``max_range_m`` may be skipped (+inf).
     """
+    t = np.asarray(t)
+    span = (float(t.min()), float(t.max())) if log_span_s is None else log_span_s
     if poses.ndim == 3:
-        return _cast(world, movers, poses[..., :2], poses[..., 2] + angles[None, :], np.asarray(t), max_range_m)
+        return _cast(world, movers, poses[..., :2], poses[..., 2] + angles[None, :], t, max_range_m, span)
     n, b = len(poses), len(angles)
     return _cast(world, movers, np.broadcast_to(poses[:, None, :2], (n, b, 2)), poses[:, 2:3] + angles[None, :], t,
-                 max_range_m)
+                 max_range_m, span)
 
 
-def _cast(world: World, movers: list[Mover], origins: np.ndarray, ang: np.ndarray, t: np.ndarray, max_range_m: float):
-    """Rays (N, B) from origins (N, B, 2) at absolute angles ang (N, B); movers at times t (N,)
-    (one instant per scan) or (N, B) (per beam)."""
+def fixture_present(world: World, t: np.ndarray) -> np.ndarray:
+    """(N, F) bool: which fixtures of ``world`` are there at times t (N,)."""
+    on, off = world.fixture_times[:, 0], world.fixture_times[:, 1]
+    return (t[:, None] >= on[None, :]) & (t[:, None] < off[None, :])
+
+
+def _cast(world: World, movers: list[Mover], origins: np.ndarray, ang: np.ndarray, t: np.ndarray, max_range_m: float,
+          span: tuple[float, float]):
+    """Rays (N, B) from origins (N, B, 2) at absolute angles ang (N, B); movers and fixtures at
+    times t (N,) (one instant per scan) or (N, B) (per beam)."""
     n, b = ang.shape
     dirs = np.stack([np.cos(ang), np.sin(ang)], axis=-1)  # (N, B, 2)
     d_static = _cast_walls(world.segments, origins, dirs, max_range_m)
@@ -417,54 +473,92 @@ def _cast(world: World, movers: list[Mover], origins: np.ndarray, ang: np.ndarra
         o, dr, tt = origins.reshape(n * b, 1, 2), dirs.reshape(n * b, 1, 2), t.reshape(-1)
     else:
         o, dr, tt = origins, dirs, t
-    d_move, moving_hit = _cast_movers(movers, o, dr, tt)
-    d_move, moving_hit = d_move.reshape(n, b), moving_hit.reshape(n, b)
-    dist = np.minimum(d_static, d_move)
-    dyn = moving_hit & (d_move < d_static)
-    return dist, dyn
+    d_fix, fix_transient = _cast_fixtures(world, o, dr, tt, span)
+    d_fix, fix_transient = d_fix.reshape(n, b), fix_transient.reshape(n, b)
+    d_move, moving_hit, mover_transient = _cast_movers(movers, o, dr, tt, span)
+    d_move, moving_hit, mover_transient = (a.reshape(n, b) for a in (d_move, moving_hit, mover_transient))
+    dist = np.minimum(np.minimum(d_static, d_fix), d_move)
+    by_mover = d_move < np.minimum(d_static, d_fix)
+    by_fixture = ~by_mover & (d_fix < d_static)
+    dyn = moving_hit & by_mover
+    transient = (by_mover & mover_transient) | (by_fixture & fix_transient)
+    return dist, dyn, transient
 
 
-def _cast_movers(movers: list[Mover], origins: np.ndarray, dirs: np.ndarray, t: np.ndarray):
-    """Distance (N, B) to the nearest mover surface from rays (N, B, 2) at times t (N,), and
-    whether that mover is moving then."""
+def _cast_fixtures(world: World, origins: np.ndarray, dirs: np.ndarray, t: np.ndarray, span: tuple[float, float]):
+    """Distance (N, B) to the nearest fixture there at times t (N,), and whether it is there for
+    only part of ``span`` (not permanent)."""
+    n, b = origins.shape[:2]
+    if not len(world.fixtures):
+        return np.full((n, b), np.inf), np.zeros((n, b), bool)
+    there = fixture_present(world, t)  # (N, F)
+    centres = np.where(there[..., None], world.fixtures[None, :, :2], 1e9)
+    heads = np.broadcast_to(world.fixtures[None, :, 2], there.shape)
+    d, which = cast_boxes(origins, dirs, centres, heads, world.fixtures[:, 3:5])
+    on, off = world.fixture_times[:, 0], world.fixture_times[:, 1]
+    partial = (on > span[0]) | (off <= span[1])
+    return d, (which >= 0) & partial[np.maximum(which, 0)]
+
+
+def _cast_movers(movers: list[Mover], origins: np.ndarray, dirs: np.ndarray, t: np.ndarray,
+                 span: tuple[float, float] | None = None):
+    """Distance (N, B) to the nearest mover surface from rays (N, B, 2) at times t (N,), whether
+    that mover is moving then, and whether it moves at some time of ``span`` (not permanent)."""
     n, b = origins.shape[:2]
     legs, leg_owner, cars, car_heading, car_half, car_owner, moving = _mover_states(movers, t)
+    span = (float(t.min()), float(t.max())) if span is None else span
+    ever = np.array([bool(m.arc_at(np.arange(span[0], span[1] + 0.05, 0.05))[1].any()) for m in movers], bool)
     # A walker does not walk through the robot: a leg around the laser is not seen.
     inside = np.linalg.norm(legs - origins[:, :1, :], axis=-1) < LEG_RADIUS_M + 0.05
     legs = np.where(inside[..., None], 1e9, legs)
     d_leg, which_leg = cast_circles(origins, dirs, legs, np.full(legs.shape[1], LEG_RADIUS_M))
     d_car, which_car = cast_boxes(origins, dirs, cars, car_heading, car_half)
     rows = np.arange(n)[:, None]
-    leg_moving = moving[rows, leg_owner[np.maximum(which_leg, 0)]] if len(leg_owner) else np.zeros((n, b), bool)
-    car_moving = moving[rows, car_owner[np.maximum(which_car, 0)]] if len(car_owner) else np.zeros((n, b), bool)
+    none = np.zeros((n, b), bool)
+    leg_of = leg_owner[np.maximum(which_leg, 0)] if len(leg_owner) else None
+    car_of = car_owner[np.maximum(which_car, 0)] if len(car_owner) else None
+    leg_moving = moving[rows, leg_of] if leg_of is not None else none
+    car_moving = moving[rows, car_of] if car_of is not None else none
     hit_leg = (d_leg <= d_car) & (which_leg >= 0)
     hit_car = (d_car < d_leg) & (which_car >= 0)
-    return np.minimum(d_leg, d_car), (hit_leg & leg_moving) | (hit_car & car_moving)
+    leg_ever = ever[leg_of] if leg_of is not None else none
+    car_ever = ever[car_of] if car_of is not None else none
+    return (np.minimum(d_leg, d_car), (hit_leg & leg_moving) | (hit_car & car_moving),
+            (hit_leg & leg_ever) | (hit_car & car_ever))
 
 
-def mixed_pixels(dist: np.ndarray, dyn: np.ndarray, sensor: Sensor, rng: np.random.Generator):
-    """True ranges (N, B) and moving flags with mixed pixels at depth jumps (see :class:`Sensor`)."""
+def mixed_pixels(dist: np.ndarray, dyn: np.ndarray, sensor: Sensor, rng: np.random.Generator,
+                 transient: np.ndarray | None = None):
+    """True ranges (N, B), moving flags and (given ``transient``) not-permanent flags with mixed
+    pixels at depth jumps (see :class:`Sensor`): a mixed pixel carries the flags of either
+    surface."""
     n, b = dist.shape
     fin = np.isfinite(dist) & (dist < sensor.max_range_m)
+    flags = dyn if transient is None else np.stack([dyn, transient], axis=-1)
     side = []
     for shift in (-1, 1):  # the neighbour before and after each beam
         other = np.full_like(dist, np.nan)
-        moving = np.zeros_like(dyn)
+        moving = np.zeros_like(flags)
         if shift < 0:
-            other[:, 1:], moving[:, 1:] = np.where(fin[:, :-1], dist[:, :-1], np.nan), dyn[:, :-1]
+            other[:, 1:], moving[:, 1:] = np.where(fin[:, :-1], dist[:, :-1], np.nan), flags[:, :-1]
         else:
-            other[:, :-1], moving[:, :-1] = np.where(fin[:, 1:], dist[:, 1:], np.nan), dyn[:, 1:]
+            other[:, :-1], moving[:, :-1] = np.where(fin[:, 1:], dist[:, 1:], np.nan), flags[:, 1:]
         jump = fin & np.isfinite(other) & (np.abs(np.nan_to_num(other) - dist) > sensor.mixed_pixel_jump_m)
         side.append((other, moving, jump))
     (o1, m1, j1), (o2, m2, j2) = side
     pick2 = j2 & (~j1 | (rng.random((n, b)) < 0.5))
     other = np.where(pick2, o2, o1)
-    moving = np.where(pick2, m2, m1)
+    pick = pick2 if transient is None else pick2[..., None]
+    moving = np.where(pick, m2, m1)
     mixed = (j1 | j2) & (rng.random((n, b)) < sensor.mixed_pixel_p)
     u = rng.random((n, b))
     own = np.where(fin, dist, 0.0)
     out = np.where(mixed, own + u * (np.nan_to_num(other) - own), dist)
-    return out, np.where(mixed, dyn | moving, dyn)
+    mix = mixed if transient is None else mixed[..., None]
+    flags = np.where(mix, flags | moving, flags)
+    if transient is None:
+        return out, flags
+    return out, flags[..., 0], flags[..., 1]
 
 
 def _check(sensor: Sensor, odom: OdometryNoise) -> None:
@@ -520,8 +614,10 @@ def simulate(
 
     Returns a :class:`Scene`: the log (odometry poses at the stamps, noisy ranges; no-return
     beams invalid; stamps as in :class:`OdometryNoise`), the truth (N, B) int8 (1 moving
-    object, 0 static, -1 no return) and the true laser poses at the acquisition times (the
-    pose of beam 0 for a skewed scan).
+    object, 0 static, -1 no return), the true laser poses at the acquisition times (the
+    pose of beam 0 for a skewed scan) and the map truth (N, B) int8 (1 not a permanent part of
+    the world: a mover that moves at some time of the log, standing or not, or a fixture there
+    for only part of it; 0 permanent; -1 no return).
     """
     _check(sensor, odom)
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0x51]))
@@ -535,11 +631,14 @@ def simulate(
     if sensor.scan_time_s > 0:
         t_beam = t[:, None] + (np.arange(sensor.n_beams) / sensor.n_beams * sensor.scan_time_s)[None, :]
         beam_poses = pose_at(t_beam.reshape(-1)).reshape(n_scans, sensor.n_beams, 3)
-        dist, dyn = cast_scene(world, movers, beam_poses, t_beam, angles, max_range_m=sensor.max_range_m)
+        span = (float(t_beam.min()), float(t_beam.max()))
+        dist, dyn, transient = cast_scene(world, movers, beam_poses, t_beam, angles, max_range_m=sensor.max_range_m,
+                                          log_span_s=span)
     else:
-        dist, dyn = cast_scene(world, movers, true, t, angles, max_range_m=sensor.max_range_m)
+        dist, dyn, transient = cast_scene(world, movers, true, t, angles, max_range_m=sensor.max_range_m)
     if sensor.mixed_pixel_p > 0:  # its own generator: scenes without mixed pixels draw as before
-        dist, dyn = mixed_pixels(dist, dyn, sensor, np.random.default_rng(np.random.SeedSequence([seed, 0x53])))
+        dist, dyn, transient = mixed_pixels(dist, dyn, sensor, np.random.default_rng(np.random.SeedSequence([seed, 0x53])),
+                                            transient)
     hit = np.isfinite(dist) & (dist < sensor.max_range_m)
     hit &= rng.random(dist.shape) >= sensor.dropout
     sd = sensor.range_noise_m + sensor.range_noise_per_m * np.where(hit, dist, 0.0)
@@ -547,6 +646,7 @@ def simulate(
     noisy = np.clip(noisy, 0.02, sensor.max_range_m - 1e-3)
     ranges = np.where(hit, noisy, sensor.max_range_m + 1.0).astype(np.float32)
     truth = np.where(hit, dyn.astype(np.int8), np.int8(-1)).astype(np.int8)
+    map_truth = np.where(hit, (transient | dyn).astype(np.int8), np.int8(-1)).astype(np.int8)
     if odom.timing_faults or odom.turn_faults:
         stamps = t + odom.time_offset_s
         if odom.stamp_jitter_s > 0:
@@ -563,4 +663,4 @@ def simulate(
         stamps = t.copy()
         odo = odometry(true, odom, rng)
     log = LaserLog(ranges_m=ranges, valid=hit, beam_angles_rad=angles, laser_poses=odo, stamps=stamps, source=source)
-    return Scene(log, truth, true)
+    return Scene(log, truth, true, map_truth)
