@@ -41,6 +41,7 @@ class LogResult(NamedTuple):
     returns: int = 0  # beams with a return (labelled 0 or 1)
     seconds: float = 0.0
     error: str = ""  # the one-line message of a failed log
+    transient: int = -1  # beams with map label 1 (-1: no map labels)
 
 
 def _is_glob(arg: str) -> bool:
@@ -105,9 +106,10 @@ def classify_file(path: Path, target: Path, params: Params, progress: Callable[[
     """Read one log (text, or a ROS recording's scans or clouds), classify it, write ``target``.
 
     ``target`` ending in .mcap gets a labelled MCAP (a copy of an MCAP input with the labels
-    as new topics; any other input converted with them); anything else the labels .npz.
-    ``progress(done, total)`` counts scans; ``phase(name)`` is told 'reading', 'classifying'
-    and 'writing' as they start. Returns the log and its
+    and map labels as new topics; any other input converted with them); anything else the
+    labels .npz (``labels`` and, with ``map_labels`` on, ``map_labels``).
+    ``progress(done, total)`` counts scans; ``phase(name)`` is told 'reading', 'classifying',
+    'map labels' and 'writing' as they start. Returns the log and its
     :class:`~dynslam_jax.pipeline.Classification`.
     """
     from .io import RECORDINGS, open_recording, read_log, write_labels
@@ -139,16 +141,17 @@ def classify_file(path: Path, target: Path, params: Params, progress: Callable[[
     if kind == "cloud":
         result = classify_cloud_log(log, params, progress=progress)
     else:
-        result = classify_log(log, params, progress=progress)
+        result = classify_log(log, params, progress=progress, phase=phase)
     phase("writing")
     if to_mcap:
         if read is not None and suffix == ".mcap":
-            write_labelled_copy(path, target, read, result.labels, params_json=params.to_json())
+            write_labelled_copy(path, target, read, result.labels, map_labels=result.map_labels,
+                                params_json=params.to_json())
         else:
-            write_mcap_log(log, target, labels=result.labels, range_min_m=params.min_range_m,
-                           range_max_m=params.max_range_m, params_json=params.to_json())
+            write_mcap_log(log, target, labels=result.labels, map_labels=result.map_labels,
+                           range_min_m=params.min_range_m, range_max_m=params.max_range_m, params_json=params.to_json())
     else:
-        write_labels(target, result.labels, log.stamps, params.to_json())
+        write_labels(target, result.labels, log.stamps, params.to_json(), map_labels=result.map_labels)
     return log, result
 
 
@@ -181,8 +184,9 @@ def run_task(path: str, target: str, params: Params) -> LogResult:
         return LogResult(path, target, "failed", seconds=time.perf_counter() - t0,
                          error=f"{path}: {type(err).__name__}: {err}")
     lab = res.labels
+    transient = -1 if res.map_labels is None else int((res.map_labels == 1).sum())
     return LogResult(path, target, "done", scans=int(lab.shape[0]), dynamic=int((lab == 1).sum()),
-                     returns=int((lab >= 0).sum()), seconds=time.perf_counter() - t0)
+                     returns=int((lab >= 0).sum()), seconds=time.perf_counter() - t0, transient=transient)
 
 
 def default_jobs(n_logs: int) -> int:

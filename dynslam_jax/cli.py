@@ -274,8 +274,9 @@ def _check_plot(plot: Optional[Path], plot_scans: str, *, several: bool) -> None
     _check_output(plot)
 
 
-def _done_line(name: str, scans: int, share: float, seconds: float, target) -> str:
-    return f"{name}: {scans} scans, {share:.1%} of returns dynamic, {seconds:.1f} s -> {target}"
+def _done_line(name: str, scans: int, share: float, seconds: float, target, transient: float | None = None) -> str:
+    maps = f", {transient:.1%} not permanent" if transient is not None else ""
+    return f"{name}: {scans} scans, {share:.1%} of returns dynamic{maps}, {seconds:.1f} s -> {target}"
 
 
 def _classify_here(paths: list[Path], targets: list[Path], params, quiet: bool, plot: Optional[Path] = None,
@@ -299,7 +300,7 @@ def _classify_here(paths: list[Path], targets: list[Path], params, quiet: bool, 
 
                     phase("drawing")
                     scans = parse_scans(plot_scans, log.n_scans) if plot_scans else None
-                    plot_labels(log, result.labels, plot, title=path.name, scans=scans)
+                    plot_labels(log, result.labels, plot, title=path.name, scans=scans, map_labels=result.map_labels)
             except DynslamError as err:
                 results.append(LogResult(str(path), str(target), "failed", seconds=time.perf_counter() - t0,
                                          error=str(err)))
@@ -308,10 +309,12 @@ def _classify_here(paths: list[Path], targets: list[Path], params, quiet: bool, 
                 continue
             lab = result.labels
             dyn, ret = int((lab == 1).sum()), int((lab >= 0).sum())
+            transient = -1 if result.map_labels is None else int((result.map_labels == 1).sum())
             seconds = time.perf_counter() - t0
-            results.append(LogResult(str(path), str(target), "done", log.n_scans, dyn, ret, seconds))
+            results.append(LogResult(str(path), str(target), "done", log.n_scans, dyn, ret, seconds, transient=transient))
             bar.remove(task)
-            bar.console.print(_done_line(path.name, log.n_scans, dyn / max(ret, 1), seconds, target)
+            bar.console.print(_done_line(path.name, log.n_scans, dyn / max(ret, 1), seconds, target,
+                                         transient / max(ret, 1) if transient >= 0 else None)
                               + (f", picture {plot}" if plot is not None else ""),
                               markup=False, highlight=False, soft_wrap=True)
     return results
@@ -352,8 +355,8 @@ def _classify_many(paths: list[Path], output: Path, params, quiet: bool, jobs: O
         if r.status == "failed":
             _error(r.error)
         else:
-            console.print(_done_line(Path(r.path).name, r.scans, r.dynamic / max(r.returns, 1), r.seconds, r.target),
-                          markup=False)
+            console.print(_done_line(Path(r.path).name, r.scans, r.dynamic / max(r.returns, 1), r.seconds, r.target,
+                                     r.transient / max(r.returns, 1) if r.transient >= 0 else None), markup=False)
 
     if todo and n_jobs == 1 and not (ray or ray_address):
         results += _classify_here([p for p, _ in todo], [t for _, t in todo], params, quiet)
@@ -468,12 +471,18 @@ def classify(**kwargs: Any) -> None:
 
       dynslam classify lidar.mcap -o lidar.labels.npz --preset clouds --cloud-players 2048
 
-    An .mcap output is a copy of the input plus [cyan]/scan/static[/cyan] and
-    [cyan]/scan/dynamic[/cyan] (LaserScan, the other beams +inf), or for point clouds
-    [cyan]<topic>/labelled[/cyan] (PointCloud2 with a label field).
+    Two labels per beam: [cyan]labels[/cyan] (1: moving within its window of scans) and
+    [cyan]map_labels[/cyan] (1: not a permanent part of the world: moving now, or where other
+    times of the log see free space -- furniture moved, people who stood and left; off with
+    --no-map-labels).
 
-    The .npz holds [cyan]labels[/cyan] int8 (n_scans, n_beams), [cyan]stamps[/cyan] float64
-    and [cyan]params[/cyan] (the JSON of every parameter used).
+    An .mcap output is a copy of the input plus [cyan]/scan/static[/cyan],
+    [cyan]/scan/dynamic[/cyan], [cyan]/scan/permanent[/cyan] and [cyan]/scan/transient[/cyan]
+    (LaserScan, the other beams +inf), or for point clouds [cyan]<topic>/labelled[/cyan]
+    (PointCloud2 with a label field).
+
+    The .npz holds [cyan]labels[/cyan] and [cyan]map_labels[/cyan] int8 (n_scans, n_beams),
+    [cyan]stamps[/cyan] float64 and [cyan]params[/cyan] (the JSON of every parameter used).
 
     Several logs (files, a directory or a quoted glob) go to a directory of
     [cyan]<stem>.labels.npz[/cyan]: one task per log (a process pool, or Ray with --ray); a bad
@@ -546,8 +555,9 @@ def demo(
 ) -> None:
     """Generate a small scene (a room, a walking person), classify it and draw it.
 
-    Needs no data: prints how many beams were found dynamic against the truth, and writes
-    [cyan]demo.png[/cyan] and [cyan]demo.labels.npz[/cyan] into the output directory.
+    Needs no data: prints how many beams were found dynamic (and not permanent) against the
+    truth, and writes [cyan]demo.png[/cyan] and [cyan]demo.labels.npz[/cyan] into the output
+    directory.
 
     [bold]Examples[/bold]
 
@@ -571,8 +581,10 @@ def demo(
     try:
         result = classify_log(scene.log, params)
         with all_or_nothing(output):
-            write_labels(output / "demo.labels.npz", result.labels, scene.log.stamps, params.to_json())
-            picture = plot_labels(scene.log, result.labels, output / "demo.png", truth=scene.truth, title="demo")
+            write_labels(output / "demo.labels.npz", result.labels, scene.log.stamps, params.to_json(),
+                         map_labels=result.map_labels)
+            picture = plot_labels(scene.log, result.labels, output / "demo.png", truth=scene.truth, title="demo",
+                                  map_labels=result.map_labels, map_truth=scene.map_truth)
     except DynslamError as err:
         _fail(str(err))
     lab, truth = result.labels, scene.truth
@@ -584,6 +596,10 @@ def demo(
     typer.echo(f"truly dynamic: {int((truth == 1).sum())}; labelled dynamic: {int((lab == 1).sum())} "
                f"({tp} of them truly dynamic, {fp} static)")
     typer.echo(f"static beams kept: {int(((lab == 0) & (truth == 0)).sum())} of {int((truth == 0).sum())}")
+    if result.map_labels is not None:
+        maps, mt = result.map_labels, scene.map_truth
+        typer.echo(f"map labels: {int((maps == 1).sum())} not permanent ({int(((maps == 1) & (mt == 1)).sum())} of "
+                   f"them truly not), {int(((maps == 0) & (mt == 0)).sum())} of {int((mt == 0).sum())} permanent beams kept")
     typer.echo(f"picture: {picture}")
     typer.echo(f"labels: {output / 'demo.labels.npz'}")
 
@@ -613,8 +629,9 @@ def simulate(
 
     Writes [cyan]SCENE-seedN.log[/cyan] (CARMEN text log, odometry poses: every command reads
     it; [cyan]SCENE-seedN.mcap[/cyan] instead for a sensor the text log cannot hold, e.g. a
-    270 deg field of view), [cyan]SCENE-seedN.truth.npz[/cyan] (true labels, the labels
-    contract) and [cyan]SCENE-seedN.tum[/cyan] (true laser poses, TUM: t x y z qx qy qz qw).
+    270 deg field of view), [cyan]SCENE-seedN.truth.npz[/cyan] (true labels and map labels,
+    the labels contract) and [cyan]SCENE-seedN.tum[/cyan] (true laser poses, TUM: t x y z qx
+    qy qz qw).
 
     [bold]Examples[/bold]
 
@@ -646,7 +663,7 @@ def simulate(
         _fail(f"{output}: cannot write ({err.strerror})")
     returns = int((sc.truth >= 0).sum())
     typer.echo(f"{scene} seed {seed}: {sc.log.n_scans} scans x {sc.log.n_beams} beams, {returns} returns, "
-               f"{int((sc.truth == 1).sum())} dynamic")
+               f"{int((sc.truth == 1).sum())} dynamic, {int((sc.map_truth == 1).sum())} not permanent")
     for kind, path in paths.items():
         typer.echo(f"{kind}: {path}")
 
@@ -663,6 +680,8 @@ def score(
     """Score predicted labels against the truth: SA, DA, AA, precision, recall, F1.
 
     A beam counts as kept only if labelled 0; only beams with a return in the truth count.
+    Where both files hold map labels (the truth from dynslam simulate, the prediction from
+    dynslam classify), those are scored too, against the map truth.
 
     [bold]Example[/bold]
 
@@ -681,12 +700,18 @@ def score(
                 f"{pred}: labels have shape {p.labels.shape}, the truth {truth} {t.labels.shape}; expected the same"
             )
         s = score_labels(t.labels, p.labels)
+        m = score_labels(t.map_labels, p.map_labels) if t.map_labels is not None and p.map_labels is not None else None
     except DynslamError as err:
         _fail(str(err))
     if as_json:
-        typer.echo(json.dumps(s.to_dict(), sort_keys=True))
+        out = s.to_dict()
+        if m is not None:
+            out["map_labels"] = m.to_dict()
+        typer.echo(json.dumps(out, sort_keys=True))
     else:
-        typer.echo(format_scores(s))
+        typer.echo(("labels (moving within their window)\n" if m is not None else "") + format_scores(s))
+        if m is not None:
+            typer.echo("\nmap labels (not a permanent part of the world)\n" + format_scores(m))
 
 
 # ------------------------------------------------------------------------------ sweep
@@ -709,7 +734,9 @@ def sweep_command(
     Numeric parameters travel as arrays, so the whole grid is vmapped (no recompilation per
     grid point). With true labels (the simulator's [cyan]<stem>.truth.npz[/cyan] beside each
     log, or --truth) each grid point gets SA, DA, AA, precision and F1 (all logs' beams
-    pooled); always the share of returns labelled dynamic and the mean window energy.
+    pooled) and, against the map truth, map_sa, map_da, map_aa; always the share of returns
+    labelled dynamic, the share not permanent and the mean window energy. The map labels take
+    one pass per grid point after the grid's windows (--set map_labels=false: none).
 
     [bold]Examples[/bold]
 
@@ -751,14 +778,16 @@ def sweep_command(
         g = parse_grid(grid, base)
         if truth and len(truth) != len(logs):
             raise InputError(f"{len(truth)} --truth files for {len(logs)} logs; give one per log, in order")
-        read, truths = [], []
+        read, truths, map_truths = [], [], []
         for k, path in enumerate(logs):
             log = read_log(path, max_range_m=base.max_range_m, min_range_m=base.min_range_m, scan_topic=base.scan_topic,
                            odom_topic=base.odom_topic, odom_frame=base.odom_frame)
             beside = path.with_name(f"{path.stem}.truth.npz")
             t_path = truth[k] if truth else (beside if beside.exists() else None)
             read.append(log)
-            truths.append(read_labels(t_path).labels if t_path is not None else None)
+            t_file = read_labels(t_path) if t_path is not None else None
+            truths.append(t_file.labels if t_file is not None else None)
+            map_truths.append(t_file.map_labels if t_file is not None else None)
         if any(t is not None for t in truths) and not all(t is not None for t in truths):
             missing = [str(p) for p, t in zip(logs, truths) if t is None]
             raise InputError(f"true labels for some logs but not for {', '.join(missing)}; give all or none (--truth)")
@@ -766,8 +795,9 @@ def sweep_command(
 
         t0 = time.perf_counter()
         with Progress(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), disable=quiet) as bar:
-            task = bar.add_task("sweep", total=sum(log.n_scans for log in read))
-            result = sweep_logs(read, truths, base, g, progress=lambda done, total: bar.update(task, completed=done))
+            task = bar.add_task("sweep", total=None)
+            result = sweep_logs(read, truths, base, g, map_truths=map_truths,
+                                progress=lambda done, total: bar.update(task, completed=done, total=total))
         seconds = time.perf_counter() - t0
         paths = write_sweep(result, output, base)
     except DynslamError as err:
@@ -804,6 +834,11 @@ def tune(
     config: Optional[Path] = typer.Option(None, "--config", "-c", help="Starting parameters (JSON or TOML), "
                                                                         "instead of --start."),
     seed: int = typer.Option(0, help="Seed of the batch sampling."),
+    objective: str = typer.Option("labels", help="What the loss scores: 'labels' (the window labels against "
+                                                 "the instantaneous truth), 'map' (the map labels against the map "
+                                                 "truth, the map energy's numbers by default) or 'both'."),
+    map_static_weight: float = typer.Option(1.0, help="Map objective: weight of the permanent beams against the "
+                                                      "transient ones (experiments/make_map_defaults.py uses 4)."),
 ) -> None:
     """Tune numeric parameters by gradient descent on labelled synthetic scenes.
 
@@ -811,19 +846,29 @@ def tune(
     replaced by mean-field marginals with implicit gradients -- is fitted to the true labels with
     Adam. The written config is complete: `dynslam classify --config` runs it as it was tuned.
     With --start paper and the other options at their defaults this is the run that produced the
-    shipped defaults (experiments/make_defaults.py; about 25 minutes on 2 cores).
+    shipped defaults (experiments/make_defaults.py; about 25 minutes on 2 cores). --objective
+    map tunes the map energy's numbers against the map truth (its motion field fed with the
+    window's P(dynamic)); experiments/make_map_defaults.py is that run on the training families
+    and the revisit pair, with --map-static-weight 4 and --steps 400 --lr 0.05.
 
-    [bold]Example[/bold]
+    [bold]Examples[/bold]
 
       dynslam tune -o tuned.json --start paper --steps 200 && dynslam classify run.log -o run.npz --config tuned.json
+
+      dynslam tune -o map.json --objective map --scenes revisit,rooms --steps 100
     """
     import math
 
     from .config import Params
     from .errors import DynslamError
     from .io.atomic import check_writable
-    from .tune import TRAIN_SCENES, paper_start, scene_windows, tune as run_tune, tuned_names, write_params
+    from .tune import MAP_TUNED, OBJECTIVES, TRAIN_SCENES, paper_start, scene_windows, tune as run_tune, tuned_names
+    from .tune import write_params
 
+    if objective not in OBJECTIVES:
+        _fail(f"--objective {objective!r}: expected one of {', '.join(OBJECTIVES)}")
+    if not (math.isfinite(map_static_weight) and map_static_weight > 0):
+        _fail(f"--map-static-weight {map_static_weight:g}: expected a positive number")
     if steps < 0 or batch < 1 or every < 1 or not (math.isfinite(lr) and lr > 0):
         _fail(f"--steps {steps}, --batch {batch}, --every {every}, --lr {lr:g}: expected steps >= 0, batch >= 1, "
               f"every >= 1 and a finite lr > 0")
@@ -834,14 +879,15 @@ def tune(
         base = _params(config, {}) if config else (paper_start() if start == "paper" else Params())
         seed_list = [int(s) for s in seeds.split(",") if s.strip()]
         scene_list = [s.strip() for s in scenes.split(",") if s.strip()] or list(TRAIN_SCENES)
-        name_list = tuple(n.strip() for n in names.split(",") if n.strip()) or tuned_names(base)
-        train = scene_windows(scene_list, seed_list, base, every=every)
+        defaults = {"labels": tuned_names(base), "map": MAP_TUNED, "both": tuned_names(base) + MAP_TUNED}[objective]
+        name_list = tuple(n.strip() for n in names.split(",") if n.strip()) or defaults
+        train = scene_windows(scene_list, seed_list, base, every=every, map_truth=objective != "labels")
         n_windows = sum(len(g.dist) for g in train)
         typer.echo(f"training on {n_windows} windows of {', '.join(scene_list)} (seeds {seeds}), "
                    f"{base.association} association, tuning {', '.join(name_list)}")
         every_step = max(steps // 10, 1)
-        result = run_tune(train, base, names=name_list, steps=steps, batch=batch, lr=lr, seed=seed,
-                          callback=lambda k, loss, v: (_check_interrupted(), typer.echo(f"step {k + 1:4d}  loss {loss:.4f}")
+        result = run_tune(train, base, names=name_list, steps=steps, batch=batch, lr=lr, seed=seed, objective=objective,
+                          map_static_weight=map_static_weight, callback=lambda k, loss, v: (_check_interrupted(), typer.echo(f"step {k + 1:4d}  loss {loss:.4f}")
                                                        if (k + 1) % every_step == 0 else None))
         write_params(output, result.params)
     except ValueError as err:
@@ -863,24 +909,31 @@ def map_command(
     output: Path = typer.Option(..., "--output", "-o", help="Directory for the outputs (created if missing)."),
     labels: Optional[Path] = typer.Option(None, "--labels", help="Labels .npz from `dynslam classify` (else the log is classified first)."),
     no_filter: bool = typer.Option(False, "--no-filter", help="Map with every beam, the moving ones too."),
+    keep: str = typer.Option("permanent", "--keep", help="The beams mapped: 'permanent' (map labels 0: not moving, "
+                             "and no other time of the log sees free space there) or 'static' (labels 0: not "
+                             "moving within their window)."),
     odometry: str = typer.Option("numpy-icp", "--odometry", help="numpy-icp or kiss-icp."),
     config: Optional[Path] = typer.Option(None, "--config", "-c", help="JSON or TOML file of parameters (classification and mapping)."),
     scan_topic: str = typer.Option("", "--scan-topic", "--laser", show_default=False,
                                    help=_LASER_HELP[0].upper() + _LASER_HELP[1:] + " (else the config's scan_topic)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
-    """Register the scans on their static beams and build an occupancy grid.
+    """Register the scans on their permanent beams and build an occupancy grid.
 
     [bold]Examples[/bold]
 
       dynslam map robotdata1.log -o map-r1/
 
+      dynslam map robotdata1.log -o map-r1-static/ --keep static
+
       dynslam map robotdata1.log -o map-r1-all/ --no-filter --odometry kiss-icp
 
-    Writes [cyan]trajectory.tum[/cyan] (laser poses, metres), [cyan]map.pgm[/cyan] +
+    By default the beams mapped are the permanent ones (map labels 0); --keep static maps the
+    beams that do not move within their window (labels 0), which keeps what stood still and
+    left. Writes [cyan]trajectory.tum[/cyan] (laser poses, metres), [cyan]map.pgm[/cyan] +
     [cyan]map.yaml[/cyan] (ROS map_server), [cyan]map.png[/cyan] and [cyan]map_labels.png[/cyan]
-    (static beams blue, dynamic red). The progress line names the phase: reading, compiling,
-    classifying, registering (ICP, counted in scans), building the grid, writing.
+    (mapped beams blue, the others red). The progress line names the phase: reading,
+    compiling, classifying, registering (ICP, counted in scans), building the grid, writing.
     """
     import numpy as np
 
@@ -890,7 +943,10 @@ def map_command(
 
     if odometry not in BACKENDS:
         _fail(f"--odometry {odometry!r}: expected one of {', '.join(BACKENDS)}")
+    if keep not in ("permanent", "static"):
+        _fail(f"--keep {keep!r}: expected 'permanent' or 'static'")
     _check_output(output, directory=True)
+    note = ""
     try:
         params = _params(config, {"scan_topic": scan_topic or None})
         with _Phases(quiet) as bar:
@@ -900,10 +956,16 @@ def map_command(
                            scan_topic=params.scan_topic, odom_topic=params.odom_topic, odom_frame=params.odom_frame)
             lab = None
             if labels is not None:
-                lab = read_labels(labels).labels
+                found = read_labels(labels)
+                lab = found.labels
                 if lab.shape != (log.n_scans, log.n_beams):
                     raise InputError(f"{labels}: labels have shape {lab.shape}; {log_path} has "
                                      f"{log.n_scans} scans x {log.n_beams} beams")
+                if keep == "permanent":
+                    if found.map_labels is not None:
+                        lab = found.map_labels
+                    else:
+                        note = f"; {labels.name} has no map labels: its static beams mapped"
             t0 = time.perf_counter()
             if lab is None and not no_filter:
                 from .pipeline import classify_log
@@ -911,7 +973,8 @@ def map_command(
                 progress, phase = _pipeline_callbacks(bar, task)
                 phase("classifying")
                 progress(0, log.n_scans)
-                lab = classify_log(log, params, progress=progress).labels
+                res = classify_log(log, params.replace(map_labels=keep == "permanent"), progress=progress, phase=phase)
+                lab = res.map_labels if keep == "permanent" else res.labels
             t_classify = time.perf_counter() - t0
             from .mapping import build_map, map_quality
             from .mapping.writers import write_map_outputs
@@ -929,8 +992,9 @@ def map_command(
     q = map_quality(result.grid)
     h, w = result.grid.log_odds.shape
     res_m = result.odometry.residual_m
-    typer.echo(f"{log_path.name}: {log.n_scans} scans, {'every beam' if no_filter else 'static beams'}, {odometry}"
-               + (f"; classified in {t_classify:.1f} s" if t_classify > 0.05 else ""))
+    kept = "every beam" if no_filter else ("permanent beams" if keep == "permanent" and not note else "static beams")
+    typer.echo(f"{log_path.name}: {log.n_scans} scans, {kept}, {odometry}"
+               + (f"; classified in {t_classify:.1f} s" if t_classify > 0.05 else "") + note)
     typer.echo(f"registered {int(result.odometry.registered.sum())} of {log.n_scans - 1} scans in {t_map:.1f} s "
                f"(with the grid); mean ICP residual "
                + (f"{np.nanmean(res_m):.3f} m" if np.isfinite(res_m).any() else "n/a"))
@@ -1119,12 +1183,14 @@ PARAM_STAGES = (
     ("energy terms", "pair_weight"),
     ("differentiable classifier (dynslam tune)", "mf_temperature"),
     ("minimiser: solver, static group, bounds", "solver"),
+    ("map labels: the whole log, through the same energy (after the windows)", "map_labels"),
     ("execution: batching and devices", "chunk_windows"),
     ("mapping (dynslam map: numpy after classification, never compiled)", "icp_metric"),
 )
 #: Stages whose parameters never enter a compiled program, and single parameters that do not.
 _UNCOMPILED_STAGES = ("reading", "mapping")
-_UNCOMPILED = ("icp_voxel_m",)
+_UNCOMPILED = ("icp_voxel_m", "map_keyframe_m", "map_keyframe_rad", "map_keyframe_s", "map_loop_m", "map_loop_edges",
+               "map_reach_m")
 
 
 def param_stages() -> list[tuple[str, list[tuple[str, Any, str, str]]]]:
@@ -1206,7 +1272,8 @@ def show(
                                          help="True labels .npz (from dynslam simulate): a second panel."),
     px_per_m: float = typer.Option(40.0, "--px-per-m", help="Least scale of the picture, pixels per metre."),
 ) -> None:
-    """Draw labels on their log: static returns grey, dynamic red, the laser path blue.
+    """Draw labels on their log: static (permanent) returns grey, dynamic red, transient orange
+    (map labels: not moving, but not a permanent part of the world), the laser path blue.
 
     The picture is sized by the ground it shows (40 pixels per metre or more, so a person is
     a visible cluster on a 40 m map; at most 6000 pixels a side), the legend above the data.
@@ -1238,13 +1305,15 @@ def show(
         if lab.labels.shape != (log.n_scans, log.n_beams):
             raise InputError(f"{labels}: labels have shape {lab.labels.shape}; {log_path} has {log.n_scans} scans x "
                              f"{log.n_beams} beams; expected the labels of this log")
-        tru = None
+        tru = tru_map = None
         if truth is not None:
-            tru = read_labels(truth).labels
+            t_file = read_labels(truth)
+            tru, tru_map = t_file.labels, t_file.map_labels
             if tru.shape != lab.labels.shape:
                 raise InputError(f"{truth}: true labels have shape {tru.shape}, the labels {lab.labels.shape}; expected the same")
         sel = parse_scans(scans, log.n_scans) if scans else None
-        plot_labels(log, lab.labels, output, truth=tru, title=log_path.name, scans=sel, px_per_m=px_per_m)
+        plot_labels(log, lab.labels, output, truth=tru, title=log_path.name, scans=sel, px_per_m=px_per_m,
+                    map_labels=lab.map_labels, map_truth=tru_map)
     except DynslamError as err:
         _fail(str(err))
     picked = range(log.n_scans)[sel or slice(None)]

@@ -277,6 +277,10 @@ class Params:
         True, "also label what is not a permanent part of the world (map_labels): moving now, or where "
         "other times of the log see free space; off: labels only", static=True,
     )
+    map_solver: str = _field(
+        "", "map labels: the minimiser of the map energy, one of dynslam_jax.SOLVERS or BASELINES ('threshold': "
+        "its start alone); '' the same as solver", static=True,
+    )
     map_companions: int = _field(
         16, "keyframes of the whole log each scan is compared with for its map labels", static=True
     )
@@ -299,18 +303,18 @@ class Params:
         10.0, "map labels: a keyframe farther than this from a beam's endpoint does not judge it", static=True
     )
     map_delta0_m: float = _field(
-        0.05, "map labels: uncertainty of an endpoint seen from another time of the log (map poses, range), "
+        0.043173, "map labels: uncertainty of an endpoint seen from another time of the log (map poses, range), "
         "at zero range", static=False,
     )
     map_delta_per_range: float = _field(
-        0.01, "map labels: its growth per metre of range from that keyframe (m/m)", static=False
+        0.011174, "map labels: its growth per metre of range from that keyframe (m/m)", static=False
     )
     map_delta_per_turn: float = _field(
-        0.05, "map labels: its growth per radian the two scans turn per scan, per metre of range (a sweep "
+        0.033834, "map labels: its growth per radian the two scans turn per scan, per metre of range (a sweep "
         "taken while turning is skewed), m/(rad m)", static=False,
     )
     map_through: float = _field(
-        3.0, "map labels: a keyframe sees through an endpoint when it sees past it and its surface near the "
+        2.523965, "map labels: a keyframe sees through an endpoint when it sees past it and its surface near the "
         "bearing lies more than this many map deltas away", static=False,
     )
     map_min_incidence_rad: float = _field(
@@ -318,11 +322,11 @@ class Params:
         "within the poses' error and does not see through it (radians)", static=False,
     )
     map_hit_weight: float = _field(
-        1.0, "map labels: a keyframe that hits an endpoint outside the stretch of time its hits are explained "
+        1.402002, "map labels: a keyframe that hits an endpoint outside the stretch of time its hits are explained "
         "by cancels this many that see through it", static=False,
     )
     map_threshold: float = _field(
-        1.5, "map labels: keyframes seeing through an endpoint outside the stretch of time that best explains "
+        0.730471, "map labels: keyframes seeing through an endpoint outside the stretch of time that best explains "
         "its hits, at which it starts not permanent; the long-horizon field is clip(this - that count, "
         "+-map_field_cap)", static=False,
     )
@@ -330,11 +334,11 @@ class Params:
         4.0, "map labels: the long-horizon field is clipped to +- this many keyframes", static=False
     )
     map_smooth_weight: float = _field(
-        0.5, "map labels: spatial coherence of neighbouring beams (the window energy's neighbours), in "
+        0.580423, "map labels: spatial coherence of neighbouring beams (the window energy's neighbours), in "
         "keyframes of the long-horizon field", static=False,
     )
     map_motion_weight: float = _field(
-        3.0, "map labels: a beam labelled dynamic (moving within its window) is pushed towards not "
+        1.397809, "map labels: a beam labelled dynamic (moving within its window) is pushed towards not "
         "permanent by this many keyframes of the long-horizon field", static=False,
     )
     # --- execution -------------------------------------------------------------------------
@@ -482,6 +486,9 @@ class Params:
         if self.solver not in SOLVERS + BASELINES:
             raise ConfigError(f"parameter solver={self.solver!r}: expected a minimiser, one of {SOLVERS}, "
                               f"or a baseline, one of {BASELINES}")
+        if self.map_solver and self.map_solver not in SOLVERS + BASELINES:
+            raise ConfigError(f"parameter map_solver={self.map_solver!r}: expected '' (the solver's), a minimiser, "
+                              f"one of {SOLVERS}, or a baseline, one of {BASELINES}")
 
     # -- what acts -----------------------------------------------------------------------------
     def inert(self) -> dict[str, str]:
@@ -524,6 +531,13 @@ class Params:
             mark(("align_kernel_m",), "align_iterations is 0")
         if self.pose_refinement != "scan_to_scan":
             mark(("pose_iterations", "pose_kernel_m"), "pose_refinement is not 'scan_to_scan'")
+        map_numeric = ("map_delta0_m", "map_delta_per_range", "map_delta_per_turn", "map_through",
+                       "map_min_incidence_rad", "map_hit_weight", "map_threshold", "map_field_cap", "map_smooth_weight",
+                       "map_motion_weight")
+        if not self.map_labels:
+            mark(map_numeric + ("map_solver", "map_companions"), "map_labels is off")
+        elif (self.map_solver or solver) in ("threshold", "kmeans"):
+            mark(("map_smooth_weight",), f"the map energy's solver {self.map_solver or solver!r} does not minimise it")
         return out
 
     # -- views --------------------------------------------------------------------------------

@@ -31,7 +31,7 @@ import numpy as np
 from .log import LaserLog
 
 __all__ = [
-    "EvidenceParams", "Evidence", "pseudo_labels", "icp_poses", "near_mask", "EvidenceScores", "evidence_scores",
+    "EvidenceParams", "Evidence", "pseudo_labels", "cross_labels", "every_other", "icp_poses", "near_mask", "EvidenceScores", "evidence_scores",
     "turn_rates", "turn_bias", "isolated_share", "depth_jumps",
 ]
 
@@ -57,6 +57,15 @@ class Evidence(NamedTuple):
     through: np.ndarray  # (n_scans, n_beams) int32 scans in the time range that crossed the cell
     hits: np.ndarray  # (n_scans, n_beams) int32 scans in the time range that hit within a cell
     near: np.ndarray  # (n_scans, n_beams) bool valid returns within near_m
+
+
+def every_other(log: LaserLog, first: int) -> LaserLog:
+    """Scans ``first``, ``first`` + 2, ... of ``log`` as a log of their own (a half of it)."""
+    import dataclasses
+
+    s = slice(first, None, 2)
+    return dataclasses.replace(log, ranges_m=log.ranges_m[s], valid=log.valid[s], laser_poses=log.laser_poses[s],
+                               stamps=log.stamps[s], source=f"{log.source} (scans {first}, {first + 2}, ...)")
 
 
 def near_mask(log: LaserLog, near_m: float) -> np.ndarray:
@@ -86,35 +95,36 @@ def _count(keys: np.ndarray, cells: np.ndarray, lo: np.ndarray, hi: np.ndarray, 
     return (np.searchsorted(keys, base + hi) - np.searchsorted(keys, base + lo)).astype(np.int32)
 
 
-def pseudo_labels(log: LaserLog, poses: np.ndarray | None = None, settings: EvidenceParams = EvidenceParams(),
-                  *, chunk_scans: int = 64) -> Evidence:
-    """Pseudo-labels of every beam of ``log`` seen from ``poses`` (default: the log's laser poses).
+class _Rays(NamedTuple):
+    """The cells a log's beams cross and hit, as sorted (cell * n + scan) keys (:func:`_rays`)."""
 
-    Args:
-      log: the scans; stamps give the time ranges (seconds, or stamp units).
-      poses: (n_scans, 3) laser poses in one frame, e.g. :func:`icp_poses`.
-      settings: :class:`EvidenceParams`.
-      chunk_scans: scans whose rays are sampled at once (bounds memory).
-    """
-    s = settings
-    poses = log.laser_poses if poses is None else np.asarray(poses, np.float64)
-    n, b = log.n_scans, log.n_beams
+    through: np.ndarray
+    hits: np.ndarray
+    origin: np.ndarray
+    width: int
+    n: int  # the key's scan stride (the scans of the log the rays came from)
+
+
+def _geometry(log: LaserLog, poses: np.ndarray, s: EvidenceParams):
     r = log.ranges_m.astype(np.float64)
     ret = log.valid & (r <= s.max_ray_m)
     ang = poses[:, 2:3] + log.beam_angles_rad[None, :]
     dirs = np.stack([np.cos(ang), np.sin(ang)], axis=-1)  # (n, b, 2)
     ends = poses[:, None, :2] + np.where(ret, r, 0.0)[..., None] * dirs
-    pts = np.concatenate([poses[:, :2], ends[ret]])
-    origin = pts.min(axis=0) - 2 * s.cell_m
-    width = int(np.ceil((pts.max(axis=0)[0] - origin[0]) / s.cell_m)) + 3
-    step = 0.5 * s.cell_m
+    return r, ret, dirs, ends
 
+
+def _rays(log: LaserLog, poses: np.ndarray, s: EvidenceParams, origin: np.ndarray, width: int, chunk_scans: int) -> _Rays:
+    """Every scan's crossed cells (samples every half cell up to ``stop_m`` short of each return)
+    and the cells around its returns, on the grid of ``origin`` and ``width``."""
+    n = log.n_scans
+    r, ret, dirs, ends = _geometry(log, poses, s)
+    step = 0.5 * s.cell_m
     through_keys, hit_keys = [], []
     offsets = np.array([(dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1)], np.float64) * s.cell_m
     for start in range(0, n, chunk_scans):
         stop = min(start + chunk_scans, n)
         k = np.arange(start, stop)
-        # cells crossed: samples every half cell up to stop_m short of each return
         reach = np.where(ret[k], r[k] - s.stop_m, 0.0)
         m = int(np.ceil(max(float(reach.max()), 0.0) / step)) + 1
         t = np.arange(m) * step  # (m,)
@@ -122,24 +132,39 @@ def pseudo_labels(log: LaserLog, poses: np.ndarray | None = None, settings: Evid
         xy = poses[k, None, None, :2] + t[None, None, :, None] * dirs[k][:, :, None, :]
         scan_of = np.broadcast_to(k[:, None, None], use.shape)
         through_keys.append(_keys(_cells(xy[use], origin, s.cell_m, width), scan_of[use], n))
-        # cells around each return
         e = ends[k][ret[k]]  # (h, 2)
         js = np.broadcast_to(k[:, None], ret[k].shape)[ret[k]]
         around = (e[:, None, :] + offsets[None]).reshape(-1, 2)
         hit_keys.append(_keys(_cells(around, origin, s.cell_m, width), np.repeat(js, len(offsets)), n))
-    through_keys = np.unique(np.concatenate(through_keys))
-    hit_keys = np.unique(np.concatenate(hit_keys))
+    return _Rays(np.unique(np.concatenate(through_keys)), np.unique(np.concatenate(hit_keys)), origin, width, n)
 
+
+def _grid(parts, s: EvidenceParams) -> tuple[np.ndarray, int]:
+    """The grid's origin and width covering the laser positions and endpoints of (log, poses) parts."""
+    pts = []
+    for log, poses in parts:
+        _, ret, _, ends = _geometry(log, poses, s)
+        pts += [poses[:, :2], ends[ret]]
+    pts = np.concatenate(pts)
+    origin = pts.min(axis=0) - 2 * s.cell_m
+    return origin, int(np.ceil((pts.max(axis=0)[0] - origin[0]) / s.cell_m)) + 3
+
+
+def _judge(log: LaserLog, poses: np.ndarray, rays: _Rays, ray_stamps: np.ndarray, s: EvidenceParams) -> Evidence:
+    """Pseudo-labels of ``log``'s near endpoints from ``rays`` (scans stamped ``ray_stamps``) in
+    the time ranges min_gap_s .. max_gap_s before and after each endpoint's scan."""
+    n, b = log.n_scans, log.n_beams
+    r, _, _, ends = _geometry(log, poses, s)
     near = log.valid & (r <= s.near_m)
     qk, qi = np.nonzero(near)
-    qc = _cells(ends[qk, qi], origin, s.cell_m, width)
-    t_stamp = log.stamps
-    lo1 = np.searchsorted(t_stamp, t_stamp[qk] - s.max_gap_s, side="left")
-    hi1 = np.searchsorted(t_stamp, t_stamp[qk] - s.min_gap_s, side="right")
-    lo2 = np.searchsorted(t_stamp, t_stamp[qk] + s.min_gap_s, side="left")
-    hi2 = np.searchsorted(t_stamp, t_stamp[qk] + s.max_gap_s, side="right")
-    thr = _count(through_keys, qc, lo1, hi1, n) + _count(through_keys, qc, lo2, hi2, n)
-    hit = _count(hit_keys, qc, lo1, hi1, n) + _count(hit_keys, qc, lo2, hi2, n)
+    qc = _cells(ends[qk, qi], rays.origin, s.cell_m, rays.width)
+    t_q = log.stamps[qk]
+    lo1 = np.searchsorted(ray_stamps, t_q - s.max_gap_s, side="left")
+    hi1 = np.searchsorted(ray_stamps, t_q - s.min_gap_s, side="right")
+    lo2 = np.searchsorted(ray_stamps, t_q + s.min_gap_s, side="left")
+    hi2 = np.searchsorted(ray_stamps, t_q + s.max_gap_s, side="right")
+    thr = _count(rays.through, qc, lo1, hi1, rays.n) + _count(rays.through, qc, lo2, hi2, rays.n)
+    hit = _count(rays.hits, qc, lo1, hi1, rays.n) + _count(rays.hits, qc, lo2, hi2, rays.n)
     lab = np.full(len(qk), -1, np.int8)
     dyn = (thr >= s.min_through) & (hit <= s.max_ratio * thr)
     sta = (hit >= s.min_hits) & (thr <= s.max_ratio * hit)
@@ -150,6 +175,33 @@ def pseudo_labels(log: LaserLog, poses: np.ndarray | None = None, settings: Evid
     hits = np.zeros((n, b), np.int32)
     labels[qk, qi], through[qk, qi], hits[qk, qi] = lab, thr, hit
     return Evidence(labels, through, hits, near)
+
+
+def pseudo_labels(log: LaserLog, poses: np.ndarray | None = None, settings: EvidenceParams = EvidenceParams(),
+                  *, chunk_scans: int = 64) -> Evidence:
+    """Pseudo-labels of every beam of ``log`` seen from ``poses`` (default: the log's laser poses).
+
+    Args:
+      log: the scans; stamps give the time ranges (seconds, or stamp units).
+      poses: (n_scans, 3) laser poses in one frame, e.g. :func:`icp_poses`.
+      settings: :class:`EvidenceParams`.
+      chunk_scans: scans whose rays are sampled at once (bounds memory).
+    """
+    poses = log.laser_poses if poses is None else np.asarray(poses, np.float64)
+    origin, width = _grid([(log, poses)], settings)
+    rays = _rays(log, poses, settings, origin, width, chunk_scans)
+    return _judge(log, poses, rays, log.stamps, settings)
+
+
+def cross_labels(log: LaserLog, poses: np.ndarray, other: LaserLog, other_poses: np.ndarray,
+                 settings: EvidenceParams = EvidenceParams(), *, chunk_scans: int = 64) -> Evidence:
+    """Pseudo-labels of the beams of ``log`` from the scans of ``other`` only (both in one frame:
+    ``poses``, ``other_poses``), as :func:`pseudo_labels` forms them: e.g. the even scans of a log
+    judged by the odd ones, evidence that a labelling of the even scans never saw."""
+    poses, other_poses = np.asarray(poses, np.float64), np.asarray(other_poses, np.float64)
+    origin, width = _grid([(log, poses), (other, other_poses)], settings)
+    rays = _rays(other, other_poses, settings, origin, width, chunk_scans)
+    return _judge(log, poses, rays, other.stamps, settings)
 
 
 # ------------------------------------------------------------------------------ label-free scores

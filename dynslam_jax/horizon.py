@@ -117,6 +117,7 @@ def _samples(log: LaserLog, poses: np.ndarray, scans: np.ndarray, reach_m: float
     beams = np.linspace(0, log.n_beams - 1, SAMPLE_BEAMS).round().astype(np.int64)
     r = log.ranges_m[scans][:, beams].astype(np.float64)
     ok = log.valid[scans][:, beams] & (r <= reach_m)
+    r = np.where(ok, r, 0.0)  # no-return beams may hold any range (+inf in ROS logs)
     ang = poses[scans, 2:3] + log.beam_angles_rad[beams][None, :]
     world = poses[scans, None, :2] + r[..., None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
     return world, ok

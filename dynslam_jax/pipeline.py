@@ -142,8 +142,10 @@ def map_reach(log: LaserLog, params: Params) -> float:
 
 
 def map_options(params: Params) -> dict:
-    """The static options of :func:`classify_map_windows` from ``params``."""
-    return dict(solver=params.solver, max_iter=_max_iter(params), smooth_span=params.smooth_span,
+    """The static options of :func:`classify_map_windows` from ``params`` (the map energy's
+    solver: ``map_solver``, or ``solver``'s)."""
+    solver = params.map_solver or params.solver
+    return dict(solver=solver, max_iter=_max_iter(params.replace(solver=solver)), smooth_span=params.smooth_span,
                 search_beams=params.search_beams)
 
 
@@ -407,14 +409,18 @@ def classify_log(
     *,
     progress: Callable[[int, int], None] | None = None,
     seed: int = 0,
+    phase: Callable[[str], None] | None = None,
 ) -> Classification:
-    """Classify every beam of every scan of ``log``.
+    """Classify every beam of every scan of ``log``: its ``labels`` (moving within its window)
+    and, with ``map_labels`` on, its ``map_labels`` (not a permanent part of the world:
+    :func:`map_pass`, after the windows).
 
     Windows are processed in chunks of :func:`chunk_for` (``chunk_windows``, fewer if
     ``chunk_memory_mb`` asks; the last padded), so memory is bounded whatever the log's length
     and every chunk reuses one compiled program. With several local JAX devices (``devices``)
     each chunk is split across them along the window axis; the labels are the same.
-    ``progress(done, total)`` is called after each chunk, with scans as the unit.
+    ``progress(done, total)`` is called after each chunk, with scans as the unit, for the windows
+    and then again for the map labels, which ``phase('map labels')`` announces.
 
     Degenerate windows are defined, never NaN: a window with no players (nothing matched in
     every companion) labels its valid beams ``params.unmatched`` and the rest -1; a window
@@ -434,13 +440,12 @@ def classify_log(
         batch = gather_windows(log, ref[start:stop], nbr[start:stop], pad_to=chunk)
         return classify_windows(_place(batch, mesh), angles, num, _place(keys, mesh), **static)
 
+    out = _run_chunks(len(ref), chunk, seed, run, progress)
     if not params.map_labels:
-        return Classification(*_run_chunks(len(ref), chunk, seed, run, progress), params)
-    n = len(ref)
-    # progress counts the window pass and the map pass as one scan each
-    out = _run_chunks(n, chunk, seed, run, None if progress is None else (lambda d, t: progress(d, 2 * t)))
-    maps = map_pass(log, out[0], params, mesh=mesh, chunk=chunk, seed=seed,
-                    progress=None if progress is None else (lambda d, t: progress(t + d, 2 * t)))
+        return Classification(*out, params)
+    if phase is not None:
+        phase("map labels")
+    maps = map_pass(log, out[0], params, mesh=mesh, chunk=chunk, seed=seed, progress=progress)
     return Classification(*out, params, maps)
 
 

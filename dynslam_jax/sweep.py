@@ -8,6 +8,10 @@ vmapped by :func:`~dynslam_jax.pipeline.classify_log_sweep` without recompiling.
 Each grid point is summarised over all the logs together: the share of returns labelled
 dynamic and the mean per-window energy; with true labels (the simulator's ``.truth.npz``)
 also SA, DA, AA, precision and F1 (:func:`dynslam_jax.metrics.score`, beams of all logs pooled).
+With map labels on, each grid point's map labels too (:func:`dynslam_jax.pipeline.map_pass` from
+that point's labels and values, one pass per point: the map energy's numbers are arguments of its
+compiled program too): the share of returns not permanent and, against the map truth, map_sa,
+map_da, map_aa.
 """
 
 from __future__ import annotations
@@ -122,20 +126,25 @@ def sweep_logs(
     grid: Grid,
     *,
     progress: Callable[[int, int], None] | None = None,
+    map_truths: Sequence[np.ndarray | None] | None = None,
 ) -> SweepResult:
     """Classify every log at every grid point and summarise each grid point over all logs.
 
-    ``truths[i]`` is the (n_scans, n_beams) true labels of ``logs[i]`` or None. Scores are
-    computed only if every log has them.
+    ``truths[i]`` is the (n_scans, n_beams) true labels of ``logs[i]`` or None, ``map_truths[i]``
+    its map truth or None. Scores are computed only if every log has them.
     """
-    from .pipeline import classify_log_sweep
+    from .pipeline import classify_log_sweep, map_pass
+    from .poses import prepare_log
 
     if len(truths) != len(logs):
         raise ConfigError(f"{len(truths)} truth arrays for {len(logs)} logs")
     labelled = all(t is not None for t in truths)
-    for log, truth in zip(logs, truths):
-        if truth is not None and truth.shape != log.ranges_m.shape:
-            raise InputError(f"{log.source}: the truth has shape {truth.shape}, the log {log.ranges_m.shape}")
+    map_truths = list(map_truths) if map_truths is not None else [None] * len(logs)
+    map_labelled = params.map_labels and all(t is not None for t in map_truths)
+    for log, truth, mt in zip(logs, truths, map_truths):
+        for t in (truth, mt):
+            if t is not None and t.shape != log.ranges_m.shape:
+                raise InputError(f"{log.source}: the truth has shape {t.shape}, the log {log.ranges_m.shape}")
     num = grid_numeric(params, grid)
     n_grid = len(num[0])
     dyn = np.zeros(n_grid, np.int64)
@@ -143,7 +152,10 @@ def sweep_logs(
     energy_sum = np.zeros(n_grid, np.float64)
     n_windows = 0
     pred: list[list[np.ndarray]] = [[] for _ in range(n_grid)]
-    total = sum(log.n_scans for log in logs)
+    map_pred: list[list[np.ndarray]] = [[] for _ in range(n_grid)]
+    transient = np.zeros(n_grid, np.int64)
+    pts = grid.points()
+    total = sum(log.n_scans for log in logs) * (1 + n_grid * params.map_labels)
     done = 0
     for log, truth in zip(logs, truths):
         def report(k, n, _base=done):
@@ -159,9 +171,19 @@ def sweep_logs(
         if labelled:
             for g in range(n_grid):
                 pred[g].append(res.labels[g].ravel())
+        if params.map_labels:
+            prepared = prepare_log(log, params)
+            for g in range(n_grid):
+                point = params.replace(**{name: float(pts[g, k]) for k, name in enumerate(grid.names)})
+                maps = map_pass(prepared, res.labels[g], point, progress=report)
+                done += log.n_scans
+                transient[g] += int((maps == 1).sum())
+                if map_labelled:
+                    map_pred[g].append(maps.ravel())
     if labelled:
         truth_all = np.concatenate([t.ravel() for t in truths])
-    pts = grid.points()
+    if map_labelled:
+        map_truth_all = np.concatenate([t.ravel() for t in map_truths])
     rows = []
     for g in range(n_grid):
         row = {name: float(pts[g, k]) for k, name in enumerate(grid.names)}
@@ -170,6 +192,11 @@ def sweep_logs(
         if labelled:
             s = score(truth_all, np.concatenate(pred[g]))
             row.update(sa=s.sa, da=s.da, aa=s.aa, precision=s.precision, f1=s.f1)
+        if params.map_labels:
+            row["transient_share"] = float(transient[g] / returns[g]) if returns[g] else math.nan
+        if map_labelled:
+            s = score(map_truth_all, np.concatenate(map_pred[g]))
+            row.update(map_sa=s.sa, map_da=s.da, map_aa=s.aa)
         rows.append(row)
     info = [{"source": log.source, "scans": log.n_scans, "labelled": t is not None} for log, t in zip(logs, truths)]
     return SweepResult(grid, rows, labelled, info)

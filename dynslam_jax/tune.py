@@ -366,23 +366,27 @@ def soft_permanence(row, map_row, motion, num: NumericParams, params: Params, so
     return jnp.where(valid, 0.5 * (1.0 + mf), 0.0)
 
 
-def _balanced_bce(p, truth):
+def _balanced_bce(p, truth, static_weight: float = 1.0):
+    """Cross entropy of P(class 1) ``p`` against ``truth`` (1, 0; others ignored), the two
+    classes' means weighed 1 : ``static_weight``."""
     p = jnp.clip(p, 1e-6, 1.0 - 1e-6)
     dyn, sta = truth == 1, truth == 0
     l_dyn = jnp.sum(jnp.where(dyn, -jnp.log(p), 0.0)) / jnp.maximum(jnp.sum(dyn, dtype=p.dtype), 1.0)
     l_sta = jnp.sum(jnp.where(sta, -jnp.log1p(-p), 0.0)) / jnp.maximum(jnp.sum(sta, dtype=p.dtype), 1.0)
     has_dyn = jnp.any(dyn)
-    return jnp.where(has_dyn, 0.5 * (l_dyn + l_sta), l_sta)
+    return jnp.where(has_dyn, (l_dyn + static_weight * l_sta) / (1.0 + static_weight), l_sta)
 
 
 def batch_loss(theta: dict, batch: tuple, params: Params, soft: Softness = Softness(), *, implicit: bool = True,
-               objective: str = "labels"):
+               objective: str = "labels", map_static_weight: float = 1.0):
     """Class-balanced binary cross entropy of the batch's beams with a return in the truth.
 
     batch: the fields of a :class:`TrainWindows` of C windows, as arrays. ``objective``
     (:data:`OBJECTIVES`): 'labels' scores the window's P(dynamic) against the truth, 'map' the
     map energy's P(not permanent) against the map truth (its motion field fed with the window's
     P(dynamic), so the gradient reaches the window's parameters too), 'both' the sum.
+    ``map_static_weight`` weighs the map loss's permanent beams against its transient ones (a map
+    keeps what it is sure of: a permanent beam wrongly removed is a hole in every map built).
     """
     truth = batch[6]
     num = _numeric(params, theta)
@@ -392,7 +396,7 @@ def batch_loss(theta: dict, batch: tuple, params: Params, soft: Softness = Softn
         return loss
     q = jax.vmap(lambda row, mrow, mo: soft_permanence(row, mrow, mo, num, params, soft, implicit=implicit))(
         _rows(batch), _map_rows(batch), p)
-    map_loss = _balanced_bce(q, batch[14])
+    map_loss = _balanced_bce(q, batch[14], map_static_weight)
     return map_loss if objective == "map" else loss + map_loss
 
 
@@ -539,11 +543,12 @@ def tune(
     callback=None,
     average: float = 0.2,
     objective: str = "labels",
+    map_static_weight: float = 1.0,
 ) -> TuneResult:
     """Adam on the surrogate's loss over random batches of ``batch`` training windows.
 
-    ``objective`` (:data:`OBJECTIVES`): what the loss scores (:func:`batch_loss`); 'map' and
-    'both' need windows prepared with a map truth.
+    ``objective`` (:data:`OBJECTIVES`): what the loss scores (:func:`batch_loss`, with
+    ``map_static_weight``); 'map' and 'both' need windows prepared with a map truth.
 
     ``train`` must come from :func:`prepare_windows` with the same association options as
     ``params`` (default: the defaults); a list holds groups of windows of different shapes
@@ -582,7 +587,8 @@ def tune(
 
     @jax.jit
     def step(theta, state, b):
-        loss, grad = jax.value_and_grad(batch_loss)(theta, b, params, soft, objective=objective)
+        loss, grad = jax.value_and_grad(batch_loss)(theta, b, params, soft, objective=objective,
+                                                    map_static_weight=map_static_weight)
         grad = jax.tree.map(lambda g: jnp.where(jnp.isfinite(g), g, 0.0), grad)
         with jax.numpy_dtype_promotion("standard"):  # optax mixes Python floats and int32 counts
             updates, state = opt.update(grad, state, theta)

@@ -16,10 +16,10 @@ from .errors import InputError
 from .io.atomic import atomic_path
 from .log import LaserLog
 
-__all__ = ["plot_labels", "draw_labels", "label_figure", "sized_axes", "legend_above", "parse_scans", "dot_px",
+__all__ = ["plot_labels", "draw_labels", "classes", "label_figure", "sized_axes", "legend_above", "parse_scans", "dot_px",
            "PX_PER_M", "MAX_PX"]
 
-STATIC_COLOUR, DYNAMIC_COLOUR = "0.55", "#d62728"
+STATIC_COLOUR, DYNAMIC_COLOUR, TRANSIENT_COLOUR = "0.55", "#d62728", "#ff7f0e"
 PX_PER_M = 40.0  # pixels per metre at least (unless MAX_PX caps it)
 MIN_PX = 1200  # a zoomed picture is scaled up to this many pixels on its longer side
 MAX_PX = 6000  # longest side of one panel, pixels
@@ -56,22 +56,37 @@ def points_px(diameter_px: float) -> float:
     return (diameter_px * 72.0 / DPI) ** 2
 
 
+def classes(labels: np.ndarray, map_labels: np.ndarray | None = None) -> np.ndarray:
+    """The class drawn for each beam: 0 static (permanent, where there are map labels), 1
+    dynamic (moving within its window), 2 transient (not moving, but not a permanent part of the
+    world: map label 1), -1 no return."""
+    lab = np.asarray(labels)
+    if map_labels is None:
+        return lab
+    return np.where((lab == 0) & (np.asarray(map_labels) == 1), 2, lab).astype(np.int8)
+
+
 def draw_labels(ax, log: LaserLog, labels: np.ndarray, *, scans: slice | None = None, title: str = "",
-                legend: bool = True, px_per_m: float | None = None) -> dict[int, int]:
+                legend: bool = True, px_per_m: float | None = None, map_labels: np.ndarray | None = None
+                ) -> dict[int, int]:
     """Draw the beam endpoints of ``scans`` on matplotlib axes ``ax`` in the odometry frame:
-    static grey, dynamic red (drawn last, larger), and the laser path. ``px_per_m``: the scale
-    the axes will have, to size the dots (None: small fixed dots). With ``legend``, the legend
-    goes above the axes, outside the data. Returns {label: points drawn} for 0 and 1."""
+    static grey (permanent, with ``map_labels``), dynamic red, transient orange (map label 1 and
+    not moving: where other times of the log see free space; drawn over the static ones, larger),
+    and the laser path. ``px_per_m``: the scale the axes will have, to size the dots (None: small
+    fixed dots). With ``legend``, the legend goes above the axes, outside the data. Returns
+    {class: points drawn} (:func:`classes`)."""
     scans = scans or slice(None)
     pts = log.endpoints_world()[scans]
-    lab = np.asarray(labels)[scans]
+    lab = classes(labels, map_labels)[scans]
     static_px = dot_px(px_per_m)
     drawn = {}
-    for value, colour, diameter in ((0, STATIC_COLOUR, static_px), (1, DYNAMIC_COLOUR, 2.2 * static_px)):
+    names = {0: "permanent" if map_labels is not None else "static", 1: "dynamic", 2: "transient"}
+    kinds = [(0, STATIC_COLOUR, static_px)] + ([(2, TRANSIENT_COLOUR, 2.2 * static_px)] if map_labels is not None else [])
+    for value, colour, diameter in kinds + [(1, DYNAMIC_COLOUR, 2.2 * static_px)]:
         sel = lab == value
         drawn[value] = int(sel.sum())
         ax.scatter(pts[sel][:, 0], pts[sel][:, 1], s=points_px(diameter), c=colour, linewidths=0,
-                   label=f"{'static' if value == 0 else 'dynamic'} ({sel.sum()})", zorder=2 + value)
+                   label=f"{names[value]} ({sel.sum()})", zorder=2 + (value > 0) + (value == 1))
     ax.plot(log.laser_poses[scans, 0], log.laser_poses[scans, 1], "b-", lw=1, label="laser path", zorder=4)
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
@@ -131,18 +146,21 @@ def label_figure(
     scans: slice | None = None,
     px_per_m: float = PX_PER_M,
     max_px: int = MAX_PX,
+    map_labels: np.ndarray | None = None,
+    map_truth: np.ndarray | None = None,
 ):
     """The figure :func:`plot_labels` saves: returns (fig, axes, scale in pixels per metre)."""
     scans = scans or slice(None)
     x0, x1, y0, y1 = _extent(log, scans)
-    panels = [("classified", labels)] + ([("truth", truth)] if truth is not None else [])
+    panels = [("classified", labels, map_labels)] + (
+        [("truth", truth, map_truth if map_labels is not None else None)] if truth is not None else [])
     longest = max(x1 - x0, y1 - y0)
     narrow = (x1 - x0) * min(max(px_per_m, MIN_PX / longest), max_px / longest) < 420
     ncol = 1 if narrow else 3  # a narrow panel stacks its legend's entries
     fig, axes, scale = sized_axes(x1 - x0, y1 - y0, panels=len(panels), px_per_m=px_per_m, max_px=max_px,
                                   legend_rows=3 if narrow else 1)
-    for ax, (name, lab) in zip(axes, panels):
-        draw_labels(ax, log, lab, scans=scans, legend=False, px_per_m=scale)
+    for ax, (name, lab, maps) in zip(axes, panels):
+        draw_labels(ax, log, lab, scans=scans, legend=False, px_per_m=scale, map_labels=maps)
         ax.set_xlim(x0, x1)
         ax.set_ylim(y0, y1)
         legend_above(ax, title=name, ncol=ncol)
@@ -163,13 +181,18 @@ def plot_labels(
     scans: slice | None = None,
     px_per_m: float = PX_PER_M,
     max_px: int = MAX_PX,
+    map_labels: np.ndarray | None = None,
+    map_truth: np.ndarray | None = None,
 ) -> Path:
     """Draw the beam endpoints of ``scans`` in the odometry frame: static grey, dynamic red, the
-    laser path blue; with ``truth``, a second panel shows the true labels. The picture is
-    sized by the ground it shows (see the module doc). Written atomically as PNG."""
+    laser path blue; with ``map_labels``, the static beams that are not a permanent part of the
+    world orange (transient); with ``truth`` (and ``map_truth``), a second panel shows the true
+    labels. The picture is sized by the ground it shows (see the module doc). Written atomically
+    as PNG."""
     import matplotlib.pyplot as plt
 
-    fig, _, _ = label_figure(log, labels, truth=truth, title=title, scans=scans, px_per_m=px_per_m, max_px=max_px)
+    fig, _, _ = label_figure(log, labels, truth=truth, title=title, scans=scans, px_per_m=px_per_m, max_px=max_px,
+                             map_labels=map_labels, map_truth=map_truth)
     path = Path(path)
     with atomic_path(path, suffix=".png") as tmp:
         fig.savefig(tmp, dpi=DPI, format="png")

@@ -18,7 +18,11 @@ with ``block_until_ready``, best of ``--repeats``:
   to host           the labels and per-window figures copied back
 
 The stages compiled apart are not the fused program ``classify_windows`` (XLA fuses across
-them), so their sum is printed beside the fused program's time. Then a plain numpy version of
+them), so their sum is printed beside the fused program's time. The defaults include the map
+labels (the map pass after the windows); the configuration ``nomap`` is the defaults without
+them (``map_labels=False``), and a second profile splits the map pass: map poses (the keyframe
+pose graph), long-horizon companions, gathering, the compiled map program
+(``pipeline.classify_map_windows``). Then a plain numpy version of
 the paper-faithful pipeline (written here: what a user gets by hand), measured in the same
 run. CPU seconds (process time) are printed beside wall seconds: on a shared machine they are
 the steadier figure. Usage:
@@ -197,13 +201,51 @@ def stage_profile(log0, params, repeats: int) -> list[tuple[str, float, float]]:
     return rows + [("sum of the stages", *total), ("fused program (classify_windows, all chunks)", *fused)]
 
 
+def map_profile(log0, params, repeats: int) -> list[tuple[str, float, float]]:
+    """(stage, best wall s, best CPU s) of the map pass of ``classify_log(log0, params)``."""
+    import jax
+    import jax.numpy as jnp
+
+    from dynslam_jax import pipeline as pl
+    from dynslam_jax.core.windows import gather_map_windows, turn_per_scan
+    from dynslam_jax.horizon import long_companions, map_poses, with_poses
+    from dynslam_jax.poses import prepare_log
+
+    log = prepare_log(log0, params)
+    labels = pl.classify_log(log0, params.replace(map_labels=False)).labels
+    rows = [("map poses (keyframe pose graph)", *best_of(lambda: map_poses(log, params), repeats))]
+    mlog = with_poses(log, map_poses(log, params).poses)
+    rows.append(("long-horizon companions", *best_of(lambda: long_companions(mlog, mlog.laser_poses, params), repeats)))
+    comp = long_companions(mlog, mlog.laser_poses, params)
+    ref = np.arange(log.n_scans)
+    chunk = pl._chunk_size(len(ref), pl.chunk_for(log.n_beams, params), 1)
+    turn = turn_per_scan(log.laser_poses)
+
+    def gather():
+        return [gather_map_windows(mlog, ref[s:s + chunk], comp[s:s + chunk], labels, pad_to=chunk, turn=turn)
+                for s in range(0, len(ref), chunk)]
+
+    rows.append(("gathering", *best_of(gather, repeats)))
+    batches = [jax.device_put(tuple(b)) for b in gather()]
+    angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
+    reach = np.float32(pl.map_reach(log, params))
+    keys = jax.random.split(jax.random.PRNGKey(1), chunk)
+    num, opts = params.numeric(), pl.map_options(params)
+    program = best_of(lambda: [jax.block_until_ready(pl.classify_map_windows(pl.MapBatch(*b), angles, reach, num, keys,
+                                                                             **opts)) for b in batches], repeats)
+    rows.append(("map program (classify_map_windows, all chunks)", *program))
+    rows.append(("whole map pass (pipeline.map_pass)", *best_of(lambda: pl.map_pass(log, labels, params), repeats)))
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--log", type=Path, default=None,
                     help="the log (default: robotdata1.log in $DYNSLAM_DATA, else in a shared/data folder above)")
     ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--configs", default="defaults,target,paper",
-                    help="comma-separated: defaults, target, paper (target is skipped where it equals the defaults)")
+    ap.add_argument("--configs", default="defaults,nomap,target,paper",
+                    help="comma-separated: defaults, nomap (without map labels), target, paper (target is skipped "
+                         "where it equals the defaults)")
     ap.add_argument("--skip-numpy", action="store_true")
     args = ap.parse_args()
     if args.log is None:
@@ -220,7 +262,8 @@ def main() -> None:
     print(f"log: {args.log.name}, {log.n_scans} scans x {log.n_beams} beams; JAX {jax.__version__} on "
           f"{jax.devices()[0].platform} ({jax.device_count()} device), {os.cpu_count()} CPU cores, "
           f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
-    configs = {"defaults": Params(), "target": Params(**TARGET), "paper": Params.paper()}
+    configs = {"defaults": Params(), "nomap": Params(map_labels=False), "target": Params(**TARGET),
+               "paper": Params.paper()}
     chosen = [c.strip() for c in args.configs.split(",") if c.strip()]
     if "target" in chosen and "defaults" in chosen and configs["target"] == configs["defaults"]:
         chosen.remove("target")
@@ -237,9 +280,18 @@ def main() -> None:
         print(f"warm: best {min(warm):.3f} s, median {np.median(warm):.3f} s = {log.n_scans / min(warm):,.0f} scans/s; "
               f"CPU best {min(cpu):.3f} s")
         print(f"dynamic share of returns {dyn:.4f}; peak RSS so far {rss:.0f} MiB")
+        results[name + " warm"] = (min(warm), min(cpu))
         print(f"{'stage':46s} {'wall s':>8s} {'CPU s':>8s}")
-        for stage, wall, c in stage_profile(log, params, args.repeats):
+        for stage, wall, c in stage_profile(log, params.replace(map_labels=False), args.repeats):
             print(f"{stage:46s} {wall:8.3f} {c:8.3f}")
+        if params.map_labels:
+            print("map pass:")
+            for stage, wall, c in map_profile(log, params, args.repeats):
+                print(f"{stage:46s} {wall:8.3f} {c:8.3f}")
+    if "defaults warm" in results and "nomap warm" in results:
+        (w1, c1), (w0, c0) = results["defaults warm"], results["nomap warm"]
+        print(f"\nmap labels add {w1 / w0 - 1:+.0%} wall ({w1:.3f} s vs {w0:.3f} s), {c1 / c0 - 1:+.0%} CPU "
+              f"({c1:.3f} s vs {c0:.3f} s) to classify (best warm runs, this process)")
     if not args.skip_numpy:
         params = configs["paper"]
         t0 = time.perf_counter()

@@ -25,6 +25,14 @@ truly dynamic, pseudo-static truly static) and coverage, with the true poses and
 ICP poses, on held-back seed 11 of every family with movers; and the pseudo-AA of the defaults
 beside their true AA.
 
+Map labels, half-log cross-check (evidence the classifier did not see): the map labels of the even
+scans of a log (``classify_log`` on the even scans alone) against the pseudo-labels the odd scans alone
+give those endpoints (``evidence.cross_labels``, the same rule, ICP poses): precision (near beams with a
+map label 1 that the odd half sees through, among those it judges) and recall (the odd half's
+pseudo-dynamic beams labelled 1), and the same for the window labels of the even scans. Neither the
+rays nor the algorithm of that evidence are the classifier's: its poses (ICP over every return, not
+the map poses), its cells of 10 cm, and the odd scans only.
+
 Pictures: the three stretches of 30 scans with the most near beams labelled dynamic by the
 defaults, in the ICP frame: static grey, dynamic red, pseudo-dynamic outlined in blue
 (experiments/figures/real_<log>.png). Table: experiments/results/real_logs.md.
@@ -41,7 +49,7 @@ from pathlib import Path
 import numpy as np
 
 from dynslam_jax import Params, classify_log, read_log
-from dynslam_jax.evidence import EvidenceParams, evidence_scores, icp_poses, pseudo_labels
+from dynslam_jax.evidence import EvidenceParams, cross_labels, every_other, evidence_scores, icp_poses, pseudo_labels
 from dynslam_jax.metrics import score
 from dynslam_jax.pipeline import window_evidence
 from dynslam_jax.sim import SCENES, make_scene
@@ -139,6 +147,26 @@ def trust_check(families, seed: int) -> list[str]:
     return lines
 
 
+def half_log_check(path: Path, settings: EvidenceParams) -> list[str]:
+    """Rows of the half-log cross-check (module docstring) for one log."""
+    log = read_log(path)
+    poses = icp_poses(log)
+    even, odd = every_other(log, 0), every_other(log, 1)
+    ev = cross_labels(even, poses[0::2], odd, poses[1::2], settings)
+    res = classify_log(even, Params())
+    judged = ev.near & (ev.labels >= 0)
+    pd = ev.labels == 1
+    rows = []
+    for name, lab in (("map labels (defaults)", res.map_labels), ("window labels (defaults)", res.labels)):
+        one = (lab == 1) & judged
+        precision = float(pd[one].mean()) if one.any() else float("nan")
+        recall = float((lab[pd & judged] == 1).mean()) if (pd & judged).any() else float("nan")
+        share = float((lab == 1).sum() / max(int(even.valid.sum()), 1))
+        rows.append(f"| {path.name} | {name} | {share:.2%} | {fmt(precision)} | {fmt(recall)} | "
+                    f"{int((pd & judged).sum())} / {int(judged.sum())} |")
+    return rows
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("logs", nargs="*", type=Path, help="logs to examine (default: every .log in the data directory)")
@@ -178,6 +206,12 @@ def main(argv=None) -> None:
                      f"{fmt(s.turn_bias_log, 2)}; pseudo-dynamic that moved within their window "
                      f"{fmt(s.moving_share)} | | | | | | | | | |")
         print(f"{path.name}: done ({time.perf_counter() - t0:.0f} s)", flush=True)
+    lines += ["", "Map labels of the even scans against what the odd scans alone see (half-log cross-check):", "",
+              "| log | labelling of the even scans | share labelled 1 | precision (seen through by the odd half) | "
+              "recall (of the odd half's pseudo-dynamic) | pseudo-dynamic / judged near beams |", "|---|---|---|---|---|---|"]
+    for path in logs:
+        lines += half_log_check(path, settings)
+        print(f"{path.name}: half-log check done ({time.perf_counter() - t0:.0f} s)", flush=True)
     if not args.no_trust:
         movers = [f for f in SCENES if not f.endswith("_static") and f != "corridor"]
         lines += ["", "How far the pseudo-labels can be trusted (simulated scenes, truth known):", ""]

@@ -128,7 +128,7 @@ def test_classify_progress_names_phases_and_counts_scans_to_the_total(tmp_path):
     frames = _frames(res.output)
     phases = [f.split()[1] for f in frames if f.startswith("long.log ") and len(f.split()) > 1]
     order = [p for k, p in enumerate(phases) if k == 0 or p != phases[k - 1]]
-    assert order[:5] == ["starting", "reading", "compiling", "classifying", "writing"], order
+    assert order[:6] == ["starting", "reading", "compiling", "classifying", "map", "writing"], order  # 'map labels'
     counts = [tuple(map(int, m)) for m in re.findall(r"(\d+)/(\d+) scans", "\n".join(frames))]
     assert {t for _, t in counts} == {150}  # counted in scans, never '?'
     assert (64, 150) in counts and (128, 150) in counts and counts[-1] == (150, 150)  # reaches the total

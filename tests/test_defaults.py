@@ -21,6 +21,16 @@ def test_the_defaults_are_the_output_of_make_defaults():
         assert getattr(d, name) == pytest.approx(value, rel=1e-6, abs=1e-9), name
 
 
+def test_the_map_defaults_are_the_output_of_make_map_defaults():
+    from dynslam_jax.tune import MAP_TUNED
+
+    shipped = json.loads((ROOT / "experiments" / "results" / "map_defaults.json").read_text())
+    assert set(shipped) == set(MAP_TUNED)
+    d = Params()
+    for name, value in shipped.items():
+        assert getattr(d, name) == pytest.approx(value, rel=1e-6, abs=1e-9), name
+
+
 def test_dynslam_tune_runs_make_defaults_by_default():
     """`dynslam tune --start paper` with its default options is the run make_defaults ships."""
     import inspect

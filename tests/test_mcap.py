@@ -62,25 +62,29 @@ def test_text_to_mcap_round_trip_and_labelled_copy(text_log, tmp_path):
     labels = classify(a, window=4)
     np.testing.assert_array_equal(classify(b, window=4), labels)
 
-    # classify IN.mcap -o OUT.mcap: the input copied plus /scan/static and /scan/dynamic.
+    # classify IN.mcap -o OUT.mcap: the input copied plus /scan/static, /scan/dynamic (the labels)
+    # and /scan/permanent, /scan/transient (the map labels).
     out, npz = tmp_path / "out.mcap", tmp_path / "out.npz"
     for target in (out, npz):
         res = runner.invoke(app, ["classify", str(mcap_path), "-o", str(target), "-q", "--window", "4"])
         assert res.exit_code == 0, res.output
     np.testing.assert_array_equal(read_labels(npz).labels, labels)
+    maps = read_labels(npz).map_labels
+    assert maps is not None and maps.shape == labels.shape
     summary, msgs = _messages(out)
     _, orig = _messages(mcap_path)
     assert summary is not None and summary.chunk_indexes and summary.statistics.message_count == len(msgs)
     times = [t for _, t, _ in msgs]
     assert times == sorted(times)  # log-time order
     topics = [t for t, _, _ in msgs]
-    assert len([m for m in msgs if m[0] not in ("/scan/static", "/scan/dynamic")]) == len(orig)
-    static = np.array([d.ranges for t, _, d in msgs if t == "/scan/static"], np.float32)
-    dynamic = np.array([d.ranges for t, _, d in msgs if t == "/scan/dynamic"], np.float32)
-    assert topics.count("/scan") == static.shape[0] == dynamic.shape[0] == a.n_scans
-    np.testing.assert_array_equal(np.isfinite(static), labels == 0)
-    np.testing.assert_array_equal(np.isfinite(dynamic), labels == 1)
-    np.testing.assert_array_equal(static[labels == 0], b.ranges_m[labels == 0])
+    added = ("/scan/static", "/scan/dynamic", "/scan/permanent", "/scan/transient")
+    assert len([m for m in msgs if m[0] not in added]) == len(orig)
+    got = {topic: np.array([d.ranges for t, _, d in msgs if t == topic], np.float32) for topic in added}
+    assert topics.count("/scan") == a.n_scans and all(v.shape[0] == a.n_scans for v in got.values())
+    for topic, lab, value in zip(added, (labels, labels, maps, maps), (0, 1, 0, 1)):
+        np.testing.assert_array_equal(np.isfinite(got[topic]), lab == value, err_msg=topic)
+    np.testing.assert_array_equal(got["/scan/static"][labels == 0], b.ranges_m[labels == 0])
+    np.testing.assert_array_equal(got["/scan/transient"][maps == 1], b.ranges_m[maps == 1])
     meta = {}
     with open(out, "rb") as fh:
         meta = {m.name: m.metadata for m in make_reader(fh).iter_metadata()}

@@ -14,8 +14,8 @@ them apart. For every endpoint p of the scan and companion a:
   the companion *observes* p when p lies in its field of view, within ``reach`` of it and not
   behind one of its returns;
 * it **sees through** p when the two beams either side of p's bearing both reach more than
-  mu = ``map_through`` map deltas past p and none of its endpoints near the bearing lies within
-  mu of p: the place was free then (a ray test, as an occupancy grid's, but per pair of scans:
+  mu = ``map_through`` map deltas past p and none of the endpoints of those two and of the next
+  beam out on either side lies within mu of p: the place was free then (a ray test, as an occupancy grid's, but per pair of scans:
   delta = ``map_delta0_m`` + (``map_delta_per_range`` + ``map_delta_per_turn`` * the rotation per
   scan of the two scans) * the companion's range to p, the map poses' error and a skewed sweep);
 * a ray that meets p's surface (its neighbours in the scan) at less than ``map_min_incidence_rad``
@@ -64,6 +64,9 @@ __all__ = ["MapMatches", "map_matches", "surface_tangents", "sightings", "long_e
 MAP_FIELD_SCALE = 1.0
 #: Distances beyond this (metres) are as far as it gets (no return, nothing near): keeps them finite.
 FAR_M = 1e3
+#: The patch of surface an endpoint's tangent is fitted to: returns within this radius (metres,
+#: growing per metre of range) among the beams this many either side.
+TANGENT_RADIUS_M, TANGENT_PER_RANGE, TANGENT_SPAN = 0.15, 0.03, 24
 
 
 class MapMatches(NamedTuple):
@@ -71,7 +74,8 @@ class MapMatches(NamedTuple):
     Companions are in time order."""
 
     dist: jnp.ndarray  # (M, n) metres from each endpoint to each companion's surface near its bearing (+inf: none)
-    point_dist: jnp.ndarray  # (M, n) metres to the companion's nearest endpoint near the bearing (+inf: none)
+    point_dist: jnp.ndarray  # (M, n) metres to the nearest endpoint of the companion's two beams either side of the
+    #   bearing and the next one out on each side (+inf: none)
     beyond: jnp.ndarray  # (M, n) metres the companion's two beams either side of the bearing reach past it
     observed: jnp.ndarray  # (M, n) bool: the companion sees the endpoint's place (field of view, reach, occlusion)
     rho: jnp.ndarray  # (M, n) metres from each companion's laser to the endpoint
@@ -98,7 +102,7 @@ def map_matches(ranges_ref, valid_ref, ranges_nbr, valid_nbr, rel_pose, present,
     q = jnp.where(valid_ref[:, None], q, 0.0)
     opts = dict(search_beams=search_beams, edge_max_m=num.edge_max_m, occlusion_margin_m=num.occlusion_margin_m,
                 edge_per_range=num.edge_per_range)
-    tangent = surface_tangents(q, valid_ref, num.smooth_radius_m, num.smooth_per_range)
+    tangent = surface_tangents(q, valid_ref)
 
     def one(r, v, pose, here):
         qc = to_companion(q, pose)
@@ -114,25 +118,36 @@ def map_matches(ranges_ref, valid_ref, ranges_nbr, valid_nbr, rel_pose, present,
     return MapMatches(dist, point_dist, beyond, observed, rho, turn.astype(q.dtype), facing, q)
 
 
-def surface_tangents(q, valid, radius_m, per_range):
-    """(n, 2) unit tangent of each endpoint's surface in an ordered scan, from its neighbouring
-    endpoints on the same surface (within ``radius_m`` + ``per_range`` * range, the coherence's
-    neighbour rule: the previous and next beams, or the one of them that is); zeros where neither
-    neighbour is (an isolated return: a post, a leg)."""
+def surface_tangents(q, valid, *, radius_m: float = None, per_range: float = None, span: int = None):
+    """(n, 2) unit tangent of each endpoint's surface in an ordered scan: the principal direction
+    of the returns among the ``span`` beams either side that lie within ``radius_m`` +
+    ``per_range`` * range of it (a patch of surface tens of centimetres across, so that range
+    noise between beams a few millimetres apart does not turn it); zeros where no other return
+    is (an isolated one: a post, a leg)."""
+    radius_m = TANGENT_RADIUS_M if radius_m is None else radius_m
+    per_range = TANGENT_PER_RANGE if per_range is None else per_range
+    span = TANGENT_SPAN if span is None else span
+    n = q.shape[0]
     rng = jnp.sqrt(jnp.sum(q * q, axis=-1))
-    lim = radius_m + per_range * rng
-    zero = jnp.zeros((1, 2), q.dtype)
-    prev = jnp.concatenate([zero, q[:-1]])
-    nxt = jnp.concatenate([q[1:], zero])
-    pv = jnp.concatenate([jnp.zeros((1,), bool), valid[:-1]])
-    nv = jnp.concatenate([valid[1:], jnp.zeros((1,), bool)])
-    near_p = pv & valid & (jnp.sum((q - prev) ** 2, axis=-1) <= lim * lim)
-    near_n = nv & valid & (jnp.sum((nxt - q) ** 2, axis=-1) <= lim * lim)
-    a = jnp.where(near_p[:, None], prev, q)
-    b = jnp.where(near_n[:, None], nxt, q)
-    t = b - a
-    norm = jnp.sqrt(jnp.sum(t * t, axis=-1))
-    return jnp.where((norm > 1e-9)[:, None], t / jnp.maximum(norm, 1e-9)[:, None], 0.0)
+    lim2 = (radius_m + per_range * rng) ** 2
+    sw = jnp.zeros((n,), q.dtype)
+    sx = sy = sxx = sxy = syy = sw
+    for k in range(-span, span + 1):
+        if k == 0 or abs(k) >= n:
+            continue
+        idx = jnp.clip(jnp.arange(n) + k, 0, n - 1)
+        inside = (jnp.arange(n) + k >= 0) & (jnp.arange(n) + k < n)
+        d = q[idx] - q  # offsets from the endpoint
+        w = (inside & valid & valid[idx] & (jnp.sum(d * d, axis=-1) <= lim2)).astype(q.dtype)
+        sw, sx, sy = sw + w, sx + w * d[:, 0], sy + w * d[:, 1]
+        sxx, sxy, syy = sxx + w * d[:, 0] ** 2, sxy + w * d[:, 0] * d[:, 1], syy + w * d[:, 1] ** 2
+    # the scatter about the patch's mean (the endpoint itself at offset 0 included)
+    m = sw + 1.0
+    cx, cy = sx / m, sy / m
+    cxx, cxy, cyy = sxx / m - cx * cx, sxy / m - cx * cy, syy / m - cy * cy
+    ang = 0.5 * jnp.arctan2(2.0 * cxy, cxx - cyy)
+    t = jnp.stack([jnp.cos(ang), jnp.sin(ang)], axis=-1)
+    return jnp.where((valid & (sw >= 2))[:, None], t, 0.0)
 
 
 def sightings(m: MapMatches, num: NumericParams, *, softness: float | None = None):
@@ -161,8 +176,8 @@ def sightings(m: MapMatches, num: NumericParams, *, softness: float | None = Non
 
 
 def long_evidence(m: MapMatches, num: NumericParams, *, softness: float | None = None) -> jnp.ndarray:
-    """(n,) each endpoint's long-horizon evidence e: the companions that see through it outside
-    the stretch of time that best explains its hits (module docstring)."""
+    """(n,) each endpoint's long-horizon evidence e (module docstring): the companions that see
+    through it outside the stretch of time that best explains its hits."""
     through, hit = sightings(m, num, softness=softness)
     w = num.map_hit_weight * hit - through
     run = jnp.zeros(w.shape[1:], w.dtype)

@@ -47,7 +47,8 @@ class ProjectiveMatch(NamedTuple):
     foot: jnp.ndarray  # (n, 2) closest point on the companion's surface, companion frame
     is_line: jnp.ndarray  # (n,) bool, the closest element is a segment
     visible: jnp.ndarray  # (n,) bool, inside the field of view and not occluded
-    point_dist: jnp.ndarray  # (n,) metres to the nearest companion endpoint around the bearing (+inf: none)
+    point_dist: jnp.ndarray  # (n,) metres to the nearest companion endpoint of the two beams either side of the
+    #   bearing and their outer neighbours (+inf: none)
     beyond: jnp.ndarray  # (n,) metres the two beams either side of the bearing reach past the point (the
     #   shorter of the two; +inf where neither returns): > 0 where the companion sees past it
 
@@ -190,7 +191,8 @@ def _match_rows(qc, q_valid, ranges, valid, angles, edge_max_m, occlusion_margin
         r_cols[o] = cr
         ok = jnp.isfinite(cr)
         d2 = jnp.where(ok, (qx - cx) ** 2 + (qy - cy) ** 2, jnp.inf)  # the point itself
-        best_pt = jnp.minimum(best_pt, d2)
+        if -1 <= o <= 2:  # beams b - 1 .. b + 2: the two that bracket the bearing and one beyond each
+            best_pt = jnp.minimum(best_pt, d2)
         take = d2 < best
         best, fx, fy = jnp.where(take, d2, best), jnp.where(take, cx, fx), jnp.where(take, cy, fy)
         nx, ny, is_line = jnp.where(take, 0.0, nx), jnp.where(take, 0.0, ny), is_line & ~take

@@ -1,7 +1,10 @@
 """The labels file: the contract other tools read.
 
-``.npz`` with ``labels`` int8 (n_scans, n_beams): 0 static, 1 dynamic, -1 no return;
-``stamps`` float64 (n_scans,); ``params`` a JSON string of the parameters used.
+``.npz`` with ``labels`` int8 (n_scans, n_beams): 0 static, 1 dynamic (moving within its window),
+-1 no return; ``map_labels`` int8 (n_scans, n_beams), where the run made them: 0 permanent, 1 not a
+permanent part of the world, -1 no return; ``stamps`` float64 (n_scans,); ``params`` a JSON string
+of the parameters used. A file without ``map_labels`` (written with map labels off, or by an older
+version) reads with ``map_labels`` None.
 """
 
 from __future__ import annotations
@@ -26,21 +29,35 @@ class LabelsFile(NamedTuple):
     labels: np.ndarray  # (n_scans, n_beams) int8
     stamps: np.ndarray  # (n_scans,) float64
     params: dict  # the parameters used
+    map_labels: np.ndarray | None = None  # (n_scans, n_beams) int8, or None where the file has none
 
 
-def write_labels(path: str | Path, labels: np.ndarray, stamps: np.ndarray, params_json: str) -> None:
-    """Write the labels file atomically."""
-    labels = np.asarray(labels)
+def _check_labels(labels: np.ndarray, name: str) -> None:
     if labels.dtype != np.int8 or labels.ndim != 2:
-        raise ValueError(f"labels must be int8 (n_scans, n_beams), got {labels.dtype} {labels.shape}")
+        raise ValueError(f"{name} must be int8 (n_scans, n_beams), got {labels.dtype} {labels.shape}")
     if not np.isin(labels, (STATIC, DYNAMIC, NO_RETURN)).all():
-        raise ValueError("labels must be 0, 1 or -1")
+        raise ValueError(f"{name} must be 0, 1 or -1")
+
+
+def write_labels(path: str | Path, labels: np.ndarray, stamps: np.ndarray, params_json: str,
+                 map_labels: np.ndarray | None = None) -> None:
+    """Write the labels file atomically (with ``map_labels`` where given)."""
+    labels = np.asarray(labels)
+    _check_labels(labels, "labels")
+    extra = {}
+    if map_labels is not None:
+        map_labels = np.asarray(map_labels)
+        _check_labels(map_labels, "map_labels")
+        if map_labels.shape != labels.shape:
+            raise ValueError(f"map_labels {map_labels.shape} and labels {labels.shape} must have one shape")
+        extra["map_labels"] = map_labels
     with atomic_path(path, suffix=".npz") as tmp:
         np.savez_compressed(
             tmp,
             labels=labels,
             stamps=np.asarray(stamps, dtype=np.float64),
             params=np.array(params_json),
+            **extra,
         )
 
 
@@ -64,6 +81,7 @@ def read_labels(path: str | Path) -> LabelsFile:
             if missing:
                 raise InputError(f"{path}: not a labels file (no {', '.join(missing)}); {expected}")
             labels, stamps, params = data["labels"], data["stamps"], data["params"]
+            map_labels = data["map_labels"] if "map_labels" in data.files else None
     except InputError:
         raise
     except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error, KeyError,
@@ -86,6 +104,13 @@ def read_labels(path: str | Path) -> LabelsFile:
     if not np.isin(labels, (STATIC, DYNAMIC, NO_RETURN)).all():
         bad = labels[~np.isin(labels, (STATIC, DYNAMIC, NO_RETURN))][0]
         raise InputError(f"{path}: a label is {int(bad)}; expected 0 static, 1 dynamic or -1 no return")
+    if map_labels is not None:
+        if map_labels.dtype != np.int8 or map_labels.shape != labels.shape:
+            raise InputError(f"{path}: map_labels must be int8 of the labels' shape {labels.shape}; found "
+                             f"{map_labels.dtype} {map_labels.shape}")
+        if not np.isin(map_labels, (STATIC, DYNAMIC, NO_RETURN)).all():
+            bad = map_labels[~np.isin(map_labels, (STATIC, DYNAMIC, NO_RETURN))][0]
+            raise InputError(f"{path}: a map label is {int(bad)}; expected 0 permanent, 1 not permanent or -1 no return")
     if stamps.dtype.kind not in "fiu" or not np.all(np.isfinite(stamps)):
         raise InputError(f"{path}: stamps must be finite numbers")
     try:
@@ -94,4 +119,4 @@ def read_labels(path: str | Path) -> LabelsFile:
         raise InputError(f"{path}: params is not valid JSON; {expected}") from None
     if not isinstance(meta, dict):
         raise InputError(f"{path}: params must be a JSON object of parameter names and values")
-    return LabelsFile(labels, stamps.astype(np.float64), meta)
+    return LabelsFile(labels, stamps.astype(np.float64), meta, map_labels)

@@ -10,7 +10,8 @@ file has no odometry (KISS-ICP) happen outside ``io``, in :func:`dynslam_jax.clo
 from __future__ import annotations
 
 from .mcap_read import GEOMETRY_METADATA, mcap_kind, mcap_topics, open_mcap, read_mcap_cloud_messages, read_mcap_log, read_mcap_scans
-from .mcap_write import DYNAMIC_TOPIC, LABELLED_SUFFIX, STATIC_TOPIC, write_labelled_copy, write_mcap_clouds, write_mcap_log
+from .mcap_write import (DYNAMIC_TOPIC, LABELLED_SUFFIX, PERMANENT_TOPIC, STATIC_TOPIC, TRANSIENT_TOPIC, write_labelled_copy,
+                         write_mcap_clouds, write_mcap_log)
 from .ros_read import LASER_SCAN, ODOMETRY, POINT_CLOUD2, TF_MESSAGE, CloudMessages, CloudRead, ScanRead, cloud_xyz
 
 __all__ = [
@@ -32,6 +33,8 @@ __all__ = [
     "TF_MESSAGE",
     "POINT_CLOUD2",
     "STATIC_TOPIC",
+    "PERMANENT_TOPIC",
+    "TRANSIENT_TOPIC",
     "DYNAMIC_TOPIC",
     "LABELLED_SUFFIX",
     "GEOMETRY_METADATA",

@@ -24,10 +24,13 @@ from .mcap_read import DAMAGE, GEOMETRY_METADATA, Decoder, iter_raw, open_reader
 from .ros2_msgs import MSGDEFS
 from .ros_read import LASER_SCAN, NS, ODOMETRY, POINT_CLOUD2, TF_MESSAGE, CloudRead, ScanRead, brief, message_fields
 
-__all__ = ["write_mcap_log", "write_labelled_copy", "write_mcap_clouds", "STATIC_TOPIC", "DYNAMIC_TOPIC", "LABELLED_SUFFIX"]
+__all__ = ["write_mcap_log", "write_labelled_copy", "write_mcap_clouds", "STATIC_TOPIC", "DYNAMIC_TOPIC",
+           "PERMANENT_TOPIC", "TRANSIENT_TOPIC", "LABELLED_SUFFIX"]
 
 STATIC_TOPIC = "/scan/static"
 DYNAMIC_TOPIC = "/scan/dynamic"
+PERMANENT_TOPIC = "/scan/permanent"  # map labels 0: the beams a map should be built from
+TRANSIENT_TOPIC = "/scan/transient"  # map labels 1: not a permanent part of the world
 LABELLED_SUFFIX = "/labelled"  # a cloud topic's labelled copy: <topic>/labelled
 _NS = NS
 
@@ -77,6 +80,7 @@ def write_mcap_log(
     path: str | Path,
     *,
     labels: np.ndarray | None = None,
+    map_labels: np.ndarray | None = None,
     range_min_m: float = 0.0,
     range_max_m: float = 80.0,
     params_json: str | None = None,
@@ -88,7 +92,8 @@ def write_mcap_log(
 
     The laser pose is written as the base pose (the text logs carry laser poses), with an
     identity base -> laser transform on /tf_static. Beams that are not valid are +inf. With
-    ``labels`` (n_scans, n_beams) int8, /scan/static and /scan/dynamic are added. Beam angles
+    ``labels`` (n_scans, n_beams) int8, /scan/static and /scan/dynamic are added, and with
+    ``map_labels`` /scan/permanent and /scan/transient. Beam angles
     must be evenly spaced (LaserScan stores a start and an increment). A LaserScan holds them
     as float32; the float64 angles go into a metadata record too
     (:data:`~.mcap_read.GEOMETRY_METADATA`), from which the reader takes them, so that a log
@@ -99,8 +104,9 @@ def write_mcap_log(
     angles = np.asarray(log.beam_angles_rad, np.float64)
     if len(angles) > 1 and not np.allclose(np.diff(angles), (angles[-1] - angles[0]) / (len(angles) - 1), atol=1e-7):
         raise InputError(f"{log.source}: beam angles are not evenly spaced; a LaserScan cannot hold them")
-    if labels is not None and labels.shape != log.ranges_m.shape:
-        raise ValueError(f"labels have shape {labels.shape}, the log {log.ranges_m.shape}")
+    for lab in (labels, map_labels):
+        if lab is not None and lab.shape != log.ranges_m.shape:
+            raise ValueError(f"labels have shape {lab.shape}, the log {log.ranges_m.shape}")
     ns = _stamps_ns(log.stamps, log.source)
     ranges = np.where(log.valid, log.ranges_m, np.float32(np.inf)).astype(np.float32)
     quats = tf.yaw_to_quat(log.laser_poses[:, 2])
@@ -111,7 +117,8 @@ def write_mcap_log(
         if params_json is not None:
             w.add_metadata("dynslam", {"params": params_json})
         geometry = json.dumps([float(a) for a in angles])  # repr: exact float64
-        scan_topics = ["/scan"] + ([STATIC_TOPIC, DYNAMIC_TOPIC] if labels is not None else [])
+        scan_topics = (["/scan"] + ([STATIC_TOPIC, DYNAMIC_TOPIC] if labels is not None else [])
+                       + ([PERMANENT_TOPIC, TRANSIENT_TOPIC] if map_labels is not None else []))
         w.add_metadata(GEOMETRY_METADATA, {t: geometry for t in scan_topics})
         static_tf = {"transforms": [{
             "header": {"stamp": _time(log.stamps[0]), "frame_id": base_frame},
@@ -139,10 +146,11 @@ def write_mcap_log(
             w.write_message("/tf", schemas[TF_MESSAGE], tfm, log_time=t)
             header = {"stamp": stamp, "frame_id": laser_frame}
             w.write_message("/scan", schemas[LASER_SCAN], _scan_msg(header, angles, ranges[k], range_min_m, range_max_m), log_time=t)
-            if labels is not None:
-                st, dy = _split_ranges(ranges[k], labels[k])
-                w.write_message(STATIC_TOPIC, schemas[LASER_SCAN], _scan_msg(header, angles, st, range_min_m, range_max_m), log_time=t)
-                w.write_message(DYNAMIC_TOPIC, schemas[LASER_SCAN], _scan_msg(header, angles, dy, range_min_m, range_max_m), log_time=t)
+            for lab, topics in ((labels, (STATIC_TOPIC, DYNAMIC_TOPIC)), (map_labels, (PERMANENT_TOPIC, TRANSIENT_TOPIC))):
+                if lab is not None:
+                    for topic, part in zip(topics, _split_ranges(ranges[k], lab[k])):
+                        w.write_message(topic, schemas[LASER_SCAN], _scan_msg(header, angles, part, range_min_m,
+                                                                               range_max_m), log_time=t)
         w.finish()
 
 
@@ -155,10 +163,13 @@ def _as_dict(obj) -> Any:
     return obj
 
 
-def _labelled_scans(msg, labels_row: np.ndarray) -> tuple[dict, dict]:
+def _labelled_scans(msg, *label_rows: np.ndarray) -> list[dict]:
+    """Copies of a LaserScan with only the beams of each label (0, then 1) of each row kept."""
     base = _as_dict(msg)
-    st, dy = _split_ranges(np.asarray(msg.ranges, np.float32), labels_row)
-    return {**base, "ranges": st.tolist()}, {**base, "ranges": dy.tolist()}
+    out = []
+    for row in label_rows:
+        out += [{**base, "ranges": part.tolist()} for part in _split_ranges(np.asarray(msg.ranges, np.float32), row)]
+    return out
 
 
 def _labelled_cloud(msg, points: np.ndarray, labels: np.ndarray) -> dict:
@@ -180,6 +191,7 @@ def write_labelled_copy(
     read: ScanRead | CloudRead,
     labels: np.ndarray,
     *,
+    map_labels: np.ndarray | None = None,
     params_json: str | None = None,
 ) -> None:
     """Copy the MCAP ``src`` to ``dst`` message by message (log-time order, every schema,
@@ -187,7 +199,8 @@ def write_labelled_copy(
 
     For laser scans (``read`` a :class:`ScanRead`, labels (n_scans, n_beams)): after each
     classified scan, a copy on /scan/static with only its static beams and one on /scan/dynamic
-    with only its dynamic beams (the other beams +inf), at the same log time. For clouds (a
+    with only its dynamic beams (the other beams +inf), at the same log time; with ``map_labels``
+    also /scan/permanent and /scan/transient (the map labels 0 and 1). For clouds (a
     :class:`CloudRead`, labels (n_scans, n_players)): a PointCloud2 of the players with a
     ``label`` field (0 static, 1 dynamic) on ``<topic>/labelled``.
     """
@@ -196,7 +209,8 @@ def write_labelled_copy(
     src, dst = Path(src), Path(dst)
     rows = {int(o): k for k, o in enumerate(read.ordinals)}
     is_cloud = isinstance(read, CloudRead)
-    new_topics = [read.topic + LABELLED_SUFFIX] if is_cloud else [STATIC_TOPIC, DYNAMIC_TOPIC]
+    new_topics = ([read.topic + LABELLED_SUFFIX] if is_cloud else
+                  [STATIC_TOPIC, DYNAMIC_TOPIC] + ([PERMANENT_TOPIC, TRANSIENT_TOPIC] if map_labels is not None else []))
     decode = Decoder(src)
     with open_reader(src) as (reader, summary), atomic_path(dst, suffix=".mcap") as tmp, open(tmp, "wb") as fh:
         if summary is None:
@@ -241,7 +255,7 @@ def write_labelled_copy(
                     pts, ok = read.log.players()
                     extra = [_labelled_cloud(msg, pts[k][ok[k]], labels[k][ok[k]])]
                 else:
-                    extra = _labelled_scans(msg, labels[k])
+                    extra = _labelled_scans(msg, labels[k], *(() if map_labels is None else (map_labels[k],)))
             for cid, m in zip(out, extra):
                 w.add_message(cid, message.log_time, encode(m), message.publish_time, message.sequence)
         try:

@@ -45,7 +45,8 @@ def write_tum(path: str | Path, stamps: np.ndarray, poses: np.ndarray) -> None:
 def write_scene(scene: Scene, directory: str | Path, stem: str, description: dict) -> dict[str, Path]:
     """Write ``scene`` under ``directory`` as ``stem.log`` (CARMEN text, odometry poses; or
     ``stem.mcap`` for a sensor the text log cannot express, see :func:`log_suffix`),
-    ``stem.truth.npz`` (labels contract; ``params`` holds ``description``) and ``stem.tum``
+    ``stem.truth.npz`` (labels contract: ``labels`` the instantaneous truth, ``map_labels`` the map
+    truth; ``params`` holds ``description``) and ``stem.tum``
     (the true pose of each scan, at the log's stamps), all three or none (``directory`` is
     created if missing).
 
@@ -60,6 +61,7 @@ def write_scene(scene: Scene, directory: str | Path, stem: str, description: dic
             from ..io.mcap import write_mcap_log
 
             write_mcap_log(scene.log, paths["log"], params_json=json.dumps(description, sort_keys=True))
-        write_labels(paths["truth"], scene.truth, scene.log.stamps, json.dumps(description, sort_keys=True))
+        write_labels(paths["truth"], scene.truth, scene.log.stamps, json.dumps(description, sort_keys=True),
+                     map_labels=scene.map_truth)
         write_tum(paths["poses"], scene.log.stamps, scene.true_poses)
     return paths
