@@ -51,7 +51,7 @@ MIN_INLIERS = 0.3  #: an alignment edge is kept when at least this share of the 
 GAP_LEVELS = ((1, 2, 4), (8, 16), (32,))
 MIN_OVERLAP = 0.5  #: two keyframes are aligned when each has this share of the other's sampled endpoints in view
 MAX_EDGE_CORRECTION = (1.0, 0.35)  #: an alignment moving its start more than this (m, rad) is refused
-SAMPLE_BEAMS = 24  #: endpoints of a scan sampled to judge which keyframes see them
+SAMPLE_BEAMS = 12  #: endpoints of a scan sampled to judge which keyframes see them
 MIN_VIEW = 0.25  #: a keyframe is a long-horizon companion of a scan when it has this share of the scan's samples in view
 
 
@@ -82,9 +82,10 @@ def keyframes(poses: np.ndarray, stamps: np.ndarray, *, step_m: float, step_rad:
 def _solve_graph(poses: np.ndarray, i: np.ndarray, j: np.ndarray, rel: np.ndarray, w_rot: np.ndarray,
                  w_pos: np.ndarray, rounds: int = 2) -> np.ndarray:
     """Poses (K, 3) minimising sum_e w (pose_j - pose_i - rel_e)^2, headings first then positions
-    (linear least squares each, pose 0 held), starting from ``poses``."""
+    (linear least squares each, pose 0 held; the sparse normal equations factorised once),
+    starting from ``poses``."""
     from scipy.sparse import coo_matrix
-    from scipy.sparse.linalg import lsqr
+    from scipy.sparse.linalg import factorized
 
     k = len(poses)
     out = poses.copy()
@@ -92,22 +93,25 @@ def _solve_graph(poses: np.ndarray, i: np.ndarray, j: np.ndarray, rel: np.ndarra
     # an anchor row holding keyframe 0
     rows = np.concatenate([e, e, [len(i)]])
     cols = np.concatenate([j, i, [0]])
+
+    def normal(weights):
+        """The factorised normal equations of the weighted differences (and the anchor)."""
+        sw = np.sqrt(weights)
+        A = coo_matrix((np.concatenate([sw, -sw, [1e3]]), (rows, cols)), shape=(len(i) + 1, k)).tocsc()
+        return A, factorized((A.T @ A).tocsc())
+
+    A_rot, solve_rot = normal(w_rot)
+    A_pos, solve_pos = normal(w_pos)
+    sw_rot, sw_pos = np.sqrt(w_rot), np.sqrt(w_pos)
     for _ in range(rounds):
         # headings: theta_j - theta_i = rel_theta (as a correction of the current estimate)
         r = wrap_angle(rel[:, 2] - (out[j, 2] - out[i, 2]))
-        sw = np.sqrt(w_rot)
-        vals = np.concatenate([sw, -sw, [1e3]])
-        A = coo_matrix((vals, (rows, cols)), shape=(len(i) + 1, k)).tocsr()
-        dth = lsqr(A, np.concatenate([sw * r, [0.0]]), atol=1e-12, btol=1e-12)[0]
-        out[:, 2] = out[:, 2] + dth
+        out[:, 2] = out[:, 2] + solve_rot(A_rot.T @ np.concatenate([sw_rot * r, [0.0]]))
         # positions: p_j - p_i = R(theta_i) rel_xy
         c, s = np.cos(out[i, 2]), np.sin(out[i, 2])
         dxy = np.stack([c * rel[:, 0] - s * rel[:, 1], s * rel[:, 0] + c * rel[:, 1]], axis=1)
-        sp = np.sqrt(w_pos)
-        A = coo_matrix((np.concatenate([sp, -sp, [1e3]]), (rows, cols)), shape=(len(i) + 1, k)).tocsr()
         for d in range(2):
-            b = np.concatenate([sp * dxy[:, d], [1e3 * poses[0, d]]])
-            out[:, d] = lsqr(A, b, x0=out[:, d], atol=1e-12, btol=1e-12)[0]
+            out[:, d] = solve_pos(A_pos.T @ np.concatenate([sw_pos * dxy[:, d], [1e3 * poses[0, d]]]))
     return out
 
 
@@ -274,11 +278,16 @@ def long_companions(log: LaserLog, poses: np.ndarray, params, *, chunk: int = 25
     fov = (float(log.beam_angles_rad.min()), float(log.beam_angles_rad.max()))
     world, ok = _samples(log, poses, np.arange(n), params.map_reach_m)
     kpose = poses[kf]
+    # a keyframe farther than twice the reach from the scan sees none of its samples (within reach of both)
+    far2 = (2.0 * params.map_reach_m) ** 2
     out = np.full((n, m), -1, np.int64)
     chunk = max(8, min(chunk, int(4e6 // max(len(kf) * SAMPLE_BEAMS, 1))))  # bounded temporaries
     for start in range(0, n, chunk):
         stop = min(start + chunk, n)
-        score = _seen_share(world[start:stop, None], ok[start:stop, None], kpose[None], fov, params.map_reach_m)  # (C, K)
+        d2 = np.sum((poses[start:stop, None, :2] - kpose[None, :, :2]) ** 2, axis=-1)  # (C, K)
+        ci, ki = np.nonzero(d2 <= far2)
+        score = np.zeros(d2.shape)
+        score[ci, ki] = _seen_share(world[start + ci], ok[start + ci], kpose[ki], fov, params.map_reach_m)
         own = kf[None, :] == np.arange(start, stop)[:, None]
         cand = (score >= MIN_VIEW) & ~own
         # farthest-point sampling in time: each pick the candidate farthest in time from the scan

@@ -55,6 +55,7 @@ import jax.numpy as jnp
 
 from ..config import NumericParams
 from .energy import EnergyTerms, band_matrix, scan_neighbour_bands
+from ._materialise import materialise
 from .projective import local_match, own_endpoints, to_companion
 
 __all__ = ["MapMatches", "map_matches", "surface_tangents", "sightings", "long_evidence", "map_energy_terms", "MAP_FIELD_SCALE",
@@ -67,6 +68,8 @@ FAR_M = 1e3
 #: The patch of surface an endpoint's tangent is fitted to: returns within this radius (metres,
 #: growing per metre of range) among the beams this many either side.
 TANGENT_RADIUS_M, TANGENT_PER_RANGE, TANGENT_SPAN = 0.15, 0.03, 24
+#: ... sampled at these offsets (beams), denser near the endpoint: a patch's direction, at a fifth of the passes
+TANGENT_OFFSETS = tuple(s * k for k in (1, 2, 3, 4, 6, 8, 11, 15, 20, 24) for s in (-1, 1))
 
 
 class MapMatches(NamedTuple):
@@ -120,7 +123,7 @@ def map_matches(ranges_ref, valid_ref, ranges_nbr, valid_nbr, rel_pose, present,
 
 def surface_tangents(q, valid, *, radius_m: float = None, per_range: float = None, span: int = None):
     """(n, 2) unit tangent of each endpoint's surface in an ordered scan: the principal direction
-    of the returns among the ``span`` beams either side that lie within ``radius_m`` +
+    of the returns among the ``span`` beams either side (at :data:`TANGENT_OFFSETS`) that lie within ``radius_m`` +
     ``per_range`` * range of it (a patch of surface tens of centimetres across, so that range
     noise between beams a few millimetres apart does not turn it); zeros where no other return
     is (an isolated one: a post, a leg)."""
@@ -130,24 +133,29 @@ def surface_tangents(q, valid, *, radius_m: float = None, per_range: float = Non
     n = q.shape[0]
     rng = jnp.sqrt(jnp.sum(q * q, axis=-1))
     lim2 = (radius_m + per_range * rng) ** 2
+    qx, qy = q[:, 0], q[:, 1]
     sw = jnp.zeros((n,), q.dtype)
     sx = sy = sxx = sxy = syy = sw
-    for k in range(-span, span + 1):
-        if k == 0 or abs(k) >= n:
+
+    def shifted(a, k, fill):  # a[i + k], ``fill`` past the ends (slices: no gather)
+        pad = jnp.full((abs(k),), fill, a.dtype)
+        return jnp.concatenate([a[k:], pad]) if k > 0 else jnp.concatenate([pad, a[:k]])
+
+    for k in TANGENT_OFFSETS:
+        if abs(k) > span or abs(k) >= n:
             continue
-        idx = jnp.clip(jnp.arange(n) + k, 0, n - 1)
-        inside = (jnp.arange(n) + k >= 0) & (jnp.arange(n) + k < n)
-        d = q[idx] - q  # offsets from the endpoint
-        w = (inside & valid & valid[idx] & (jnp.sum(d * d, axis=-1) <= lim2)).astype(q.dtype)
-        sw, sx, sy = sw + w, sx + w * d[:, 0], sy + w * d[:, 1]
-        sxx, sxy, syy = sxx + w * d[:, 0] ** 2, sxy + w * d[:, 0] * d[:, 1], syy + w * d[:, 1] ** 2
+        dx, dy = shifted(qx, k, 0.0) - qx, shifted(qy, k, 0.0) - qy
+        w = (valid & shifted(valid, k, False) & (dx * dx + dy * dy <= lim2)).astype(q.dtype)
+        sw, sx, sy = sw + w, sx + w * dx, sy + w * dy
+        sxx, sxy, syy = sxx + w * dx * dx, sxy + w * dx * dy, syy + w * dy * dy
     # the scatter about the patch's mean (the endpoint itself at offset 0 included)
     m = sw + 1.0
     cx, cy = sx / m, sy / m
     cxx, cxy, cyy = sxx / m - cx * cx, sxy / m - cx * cy, syy / m - cy * cy
     ang = 0.5 * jnp.arctan2(2.0 * cxy, cxx - cyy)
     t = jnp.stack([jnp.cos(ang), jnp.sin(ang)], axis=-1)
-    return jnp.where((valid & (sw >= 2))[:, None], t, 0.0)
+    # computed once: XLA would otherwise fuse it into, and repeat it for, every companion
+    return materialise(jnp.where((valid & (sw >= 2))[:, None], t, 0.0))
 
 
 def sightings(m: MapMatches, num: NumericParams, *, softness: float | None = None):
