@@ -303,18 +303,18 @@ class Params:
         10.0, "map labels: a keyframe farther than this from a beam's endpoint does not judge it", static=True
     )
     map_delta0_m: float = _field(
-        0.043173, "map labels: uncertainty of an endpoint seen from another time of the log (map poses, range), "
+        0.022242, "map labels: uncertainty of an endpoint seen from another time of the log (map poses, range), "
         "at zero range", static=False,
     )
     map_delta_per_range: float = _field(
-        0.011174, "map labels: its growth per metre of range from that keyframe (m/m)", static=False
+        0.01625, "map labels: its growth per metre of range from that keyframe (m/m)", static=False
     )
     map_delta_per_turn: float = _field(
-        0.033834, "map labels: its growth per radian the two scans turn per scan, per metre of range (a sweep "
+        0.031519, "map labels: its growth per radian the two scans turn per scan, per metre of range (a sweep "
         "taken while turning is skewed), m/(rad m)", static=False,
     )
     map_through: float = _field(
-        2.523965, "map labels: a keyframe sees through an endpoint when it sees past it and its surface near the "
+        1.671189, "map labels: a keyframe sees through an endpoint when it sees past it and its surface near the "
         "bearing lies more than this many map deltas away", static=False,
     )
     map_min_incidence_rad: float = _field(
@@ -322,11 +322,11 @@ class Params:
         "within the poses' error and does not see through it (radians)", static=False,
     )
     map_hit_weight: float = _field(
-        1.402002, "map labels: a keyframe that hits an endpoint outside the stretch of time its hits are explained "
+        1.881893, "map labels: a keyframe that hits an endpoint outside the stretch of time its hits are explained "
         "by cancels this many that see through it", static=False,
     )
     map_threshold: float = _field(
-        0.730471, "map labels: keyframes seeing through an endpoint outside the stretch of time that best explains "
+        0.738469, "map labels: keyframes seeing through an endpoint outside the stretch of time that best explains "
         "its hits, at which it starts not permanent; the long-horizon field is clip(this - that count, "
         "+-map_field_cap)", static=False,
     )
@@ -334,11 +334,11 @@ class Params:
         4.0, "map labels: the long-horizon field is clipped to +- this many keyframes", static=False
     )
     map_smooth_weight: float = _field(
-        0.580423, "map labels: spatial coherence of neighbouring beams (the window energy's neighbours), in "
+        0.851761, "map labels: spatial coherence of neighbouring beams (the window energy's neighbours), in "
         "keyframes of the long-horizon field", static=False,
     )
     map_motion_weight: float = _field(
-        1.397809, "map labels: a beam labelled dynamic (moving within its window) is pushed towards not "
+        2.127397, "map labels: a beam labelled dynamic (moving within its window) is pushed towards not "
         "permanent by this many keyframes of the long-horizon field", static=False,
     )
     # --- execution -------------------------------------------------------------------------
@@ -555,13 +555,14 @@ class Params:
         the log's odometry poses, forward windows, nearest-endpoint association, unmatched
         beams dynamic, delta = 5 cm + 1 cm per metre travelled, the paper's energy (Eq. 12
         alone: sizes and uncapped propensities, no field, no coherence), the static group of
-        larger mean size, and the report's sequential single-flip optimiser."""
+        larger mean size, and the report's sequential single-flip optimiser; no map labels (the
+        paper labels what moves within its window only)."""
         base = dict(association="nearest", window_placement="forward", static_group="size",
                     unmatched="dynamic", gate_radius_m=1.0, delta0_m=0.05, delta_per_m=0.01, delta_per_range=0.0,
                     delta_per_turn=0.0, sigma_min=1e-3, init="threshold", init_threshold=1.0, solver="icm",
                     pose_refinement="odometry", laser_time_offset_s=0.0, find_time_offset=False, evidence="mean",
                     propensity_cap=float("inf"), pair_normalise=False, pair_weight=1.0, field_weight=0.0,
-                    smooth_weight=0.0)
+                    smooth_weight=0.0, map_labels=False)
         return cls(**{**base, **changes})
 
     def unreachable(self) -> str | None:

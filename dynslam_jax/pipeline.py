@@ -546,9 +546,11 @@ def classify(log: LaserLog, params: Params | None = None, **overrides) -> np.nda
     """(n_scans, n_beams) int8 labels of ``log``: 0 static, 1 dynamic, -1 no return.
 
     ``overrides`` are parameter names of :class:`~dynslam_jax.Params` (e.g. ``window=10``).
+    The window labels only: the map pass is skipped (``map_labels`` does not change them);
+    :func:`classify_log` returns both.
     """
     params = (params or Params()).replace(**overrides)
-    return classify_log(log, params).labels
+    return classify_log(log, params.replace(map_labels=False)).labels
 
 
 def classify_cloud_log(

@@ -3,7 +3,7 @@
 Generates a text log of N scans (the demo room, the robot creeping so that it stays inside),
 then runs ``dynslam classify LOG -o OUT -q`` in a fresh process for each case and reports that
 process's wall time and peak RSS (``os.wait4``), and whether the labels are bit-identical
-across chunk sizes. If memory is bounded by the chunks, peak RSS grows with the log's own
+across chunk sizes (the map labels too: ``classify`` writes both by default). If memory is bounded by the chunks, peak RSS grows with the log's own
 arrays (a few tens of MiB for 20,000 scans), not with the number of windows, and shrinks with
 ``--chunk-windows``. Usage:
 
@@ -73,9 +73,11 @@ def main() -> None:
         for n, chunk, wall, rss, _ in rows:
             print(f"| {n} | {chunk} | {wall:.1f} s | {rss:.0f} MiB |")
         for n in (args.small, args.scans):
-            labels = [read_labels(out).labels for m, _, _, _, out in rows if m == n]
-            same = all(np.array_equal(labels[0], other) for other in labels[1:])
-            print(f"{n} scans: labels bit-identical across chunk sizes: {same}")
+            found = [read_labels(out) for m, _, _, _, out in rows if m == n]
+            for key in ("labels", "map_labels"):
+                got = [getattr(f, key) for f in found]
+                same = all(np.array_equal(got[0], other) for other in got[1:])
+                print(f"{n} scans: {key} bit-identical across chunk sizes: {same}")
 
 
 if __name__ == "__main__":

@@ -130,6 +130,7 @@ def configurations(threshold: float | None = None) -> list[tuple[str, Params]]:
          {n: getattr(d, n) for n in ("delta0_m", "delta_per_m", "delta_per_range", "delta_per_turn", "gate_radius_m",
                                      "sigma_min", "init_threshold", "pair_weight", "field_weight", "field_cap",
                                      "smooth_weight", "smooth_radius_m", "smooth_per_range", "smooth_contrast")}),
+        ("  + map labels (the labels unchanged)", dict(map_labels=True)),
     ]
     rows.append(("paper-faithful (Params.paper())", Params.paper()))
     changes: dict = {}

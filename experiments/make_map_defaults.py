@@ -9,7 +9,9 @@ Training: the families the window defaults were tuned on (``dynslam_jax.tune.TRA
 labels are unchanged); the map energy's (``tune.MAP_TUNED``) are tuned by ``tune.tune(objective="map")``
 -- the mean-field surrogate of the map energy fed with the window's P(dynamic) -- from the hand-set start
 ``START``, with the permanent beams weighed ``STATIC_WEIGHT`` times the transient ones (a map keeps what it
-is sure of). ``parking`` and the ``furnished`` pair stay out: kinds of scene the map defaults never saw.
+is sure of). The tuner's basin depends on its batches, so it runs RESTARTS times (batch seeds 0, 1, ...) and
+the run whose hard classifier scores the best AA on the training windows ships. ``parking`` and the
+``furnished`` pair stay out: kinds of scene the map defaults never saw.
 
 The result goes to ``experiments/results/map_defaults.json`` (``dynslam_jax.config.Params``' defaults are
 these values; ``tests/test_defaults.py`` checks it) and a table of the hard classifier's map-label scores
@@ -37,6 +39,7 @@ TRAIN = (1, 2, 3)
 EVERY = 2
 STEPS, BATCH, LR = 400, 32, 0.05
 STATIC_WEIGHT = 4.0
+RESTARTS = 3
 #: the hand-set start of the map energy's numbers
 START = dict(map_delta0_m=0.05, map_delta_per_range=0.01, map_delta_per_turn=0.05, map_through=3.0,
              map_hit_weight=1.0, map_threshold=1.5, map_smooth_weight=0.5, map_motion_weight=3.0)
@@ -62,18 +65,25 @@ def main(argv=None) -> None:
     n = sum(len(g.dist) for g in groups)
     print(f"{n} training windows in {len(groups)} shape groups ({time.perf_counter() - t0:.0f} s)", flush=True)
     t = time.perf_counter()
-    res = tune(groups, start, names=MAP_TUNED, steps=steps, batch=batch, lr=LR, seed=0, objective="map",
-               map_static_weight=STATIC_WEIGHT,
-               callback=lambda k, loss, v: print(f"  step {k + 1} loss {loss:.4f}", flush=True)
-               if (k + 1) % max(steps // 10, 1) == 0 else None)
+    runs = []
+    for seed in range(1 if args.quick else RESTARTS):
+        res = tune(groups, start, names=MAP_TUNED, steps=steps, batch=batch, lr=LR, seed=seed, objective="map",
+                   map_static_weight=STATIC_WEIGHT,
+                   callback=lambda k, loss, v: print(f"  step {k + 1} loss {loss:.4f}", flush=True)
+                   if (k + 1) % max(steps // 4, 1) == 0 else None)
+        s = hard_scores(groups, res.params)
+        print(f"run {seed}: training SA {s.sa:.4f} DA {s.da:.4f} AA {s.aa:.4f}", flush=True)
+        runs.append((s.aa, seed, res.params))
     t_tune = time.perf_counter() - t
-    tuned = res.params
-    rows = {"start (hand-set)": start, "tuned (shipped)": tuned}
+    _, best_seed, tuned = max(runs, key=lambda r: r[0])
+    rows = {"start (hand-set)": start}
+    rows.update({f"tuned, batch seed {seed}" + (" (shipped)" if seed == best_seed else ""): p for _, seed, p in runs})
     if not args.quick:
         rows["defaults before this run"] = Params()
     lines = [f"Training: {', '.join(FAMILIES)}; seeds {', '.join(map(str, seeds))}, every {EVERY}th window ({n} "
-             f"windows); {steps} Adam steps of {batch} windows, lr {LR}, permanent beams weighed {STATIC_WEIGHT:g}; "
-             f"{t_tune:.0f} s of tuning. Map labels of the hard classifier on the training windows:", "",
+             f"windows); {len(runs)} runs of {steps} Adam steps of {batch} windows, lr {LR}, permanent beams weighed "
+             f"{STATIC_WEIGHT:g}; {t_tune:.0f} s of tuning and scoring. Map labels of the hard classifier on the training "
+             "windows:", "",
              "| configuration | SA | DA | AA |", "|---|---|---|---|"]
     for name, p in rows.items():
         s = hard_scores(groups, p)

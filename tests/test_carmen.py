@@ -137,7 +137,8 @@ def test_the_laser_is_chosen_by_record_type(tmp_path):
     with pytest.raises(LogFormatError, match=r"no RAWLASER1 records; the log's laser records: FLASER \(40\), ROBOTLASER1 \(40\)"):
         read_log(path, scan_topic="RAWLASER1")
     out = tmp_path / "two.npz"
-    res = runner.invoke(app, ["classify", str(path), "-o", str(out), "-q", "--laser", "ROBOTLASER1", "--window", "5"])
+    res = runner.invoke(app, ["classify", str(path), "-o", str(out), "-q", "--laser", "ROBOTLASER1", "--window", "5",
+                              "--no-map-labels"])
     assert res.exit_code == 0, res.output
     assert read_labels(out).labels.shape == (40, 180)
     res = runner.invoke(app, ["classify", str(path), "-o", str(out), "-q", "--window", "5"])

@@ -61,7 +61,7 @@ def test_window_evidence_is_what_the_start_thresholds():
     sc = make_scene("stop_and_go", 2, n_scans=50)
     params = Params()
     we = window_evidence(sc.log, params)
-    start = classify_log(sc.log, params.replace(solver="threshold")).labels
+    start = classify_log(sc.log, params.replace(solver="threshold", map_labels=False)).labels
     assert we.player.any() and np.isfinite(we.evidence).all()
     expected = np.where(sc.log.valid, (we.player & (we.evidence > params.init_threshold)).astype(np.int8), -1)
     np.testing.assert_array_equal(start, expected)

@@ -148,6 +148,11 @@ def test_no_nan_and_every_beam_labelled(real_logs):
         np.testing.assert_array_equal(res.labels == -1, ~log.valid)
         assert np.isin(res.labels, (0, 1, -1)).all()
         assert np.all(np.isfinite(res.energy))
+        assert res.map_labels.shape == res.labels.shape and res.map_labels.dtype == np.int8
+        np.testing.assert_array_equal(res.map_labels == -1, ~log.valid)
+        assert np.isin(res.map_labels, (0, 1, -1)).all()
+        # the motion field is a field, not a rule: strong evidence of permanence can outweigh it
+        assert (res.map_labels[res.labels == 1] == 1).mean() > 0.97  # measured 0.997, 0.988
         assert np.all(res.status == 0)
 
 

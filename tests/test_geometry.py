@@ -41,6 +41,9 @@ def test_quarter_degree_270_degree_laser_end_to_end(tmp_path):
         np.testing.assert_array_equal(lab == -1, truth == -1)
         assert (lab[truth == 1] == 1).mean() > 0.8
         assert (lab[truth == 0] == 0).mean() > 0.995
+        maps = read_labels(out).map_labels  # the map pass on 1081 beams: the walls permanent
+        np.testing.assert_array_equal(maps == -1, truth == -1)
+        assert (maps[lab == 1] == 1).all() and (maps[truth == 0] == 0).mean() > 0.99
 
 
 # ------------------------------------------------------------------------------ conversion

@@ -166,7 +166,7 @@ def _read_yaml(path: Path) -> dict[str, str]:
 @pytest.fixture(scope="module")
 def moving_scene():
     scene = demo_scene(n_scans=100, odom_noise=0.05, seed=2)
-    labels = classify_log(scene.log, Params()).labels
+    labels = classify_log(scene.log, Params(map_labels=False)).labels
     return scene, labels
 
 
@@ -330,3 +330,37 @@ def test_errors_agree_with_evo(tmp_path):
         stats = theirs.get_all_statistics()
         for name in ("rmse", "mean", "median", "std", "min", "max", "sse"):
             assert mine[name] == pytest.approx(float(stats[name]), rel=1e-6, abs=1e-6), name  # evo: arccos of the trace
+
+
+def test_map_command_maps_the_permanent_beams_by_default(moving_scene, tmp_path, monkeypatch):
+    """``dynslam map`` hands build_map the map labels (from a labels file, or from classify_log),
+    and the window labels only with --keep static."""
+    import types
+
+    import dynslam_jax.mapping as mapping
+    import dynslam_jax.pipeline as pipeline
+
+    scene, labels = moving_scene
+    map_labels = labels.copy()
+    map_labels[:, :20] = np.where(labels[:, :20] >= 0, 1, -1)  # beams only the map labels drop
+    log_path, labels_path = tmp_path / "scene.log", tmp_path / "scene.labels.npz"
+    write_text_log(scene.log, log_path)
+    write_labels(labels_path, labels, scene.log.stamps, Params().to_json(), map_labels=map_labels)
+    seen, real_build = [], mapping.build_map
+
+    def spy(log, lab, **kw):
+        seen.append(np.array(lab))
+        return real_build(log, lab, **kw)
+
+    monkeypatch.setattr(mapping, "build_map", spy)
+    monkeypatch.setattr(pipeline, "classify_log", lambda log, params, **kw: types.SimpleNamespace(
+        labels=labels, map_labels=map_labels if params.map_labels else None))
+    for k, extra in enumerate(([], ["--keep", "static"], ["--labels", str(labels_path)],
+                               ["--labels", str(labels_path), "--keep", "static"])):
+        result = runner.invoke(app, ["map", str(log_path), "-o", str(tmp_path / f"out{k}"), "-q", *extra])
+        assert result.exit_code == 0, result.output
+        assert ("permanent beams" in result.output) == ("static" not in extra)
+    np.testing.assert_array_equal(seen[0], map_labels)
+    np.testing.assert_array_equal(seen[1], labels)
+    np.testing.assert_array_equal(seen[2], map_labels)
+    np.testing.assert_array_equal(seen[3], labels)

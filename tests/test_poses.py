@@ -44,8 +44,8 @@ def test_refinement_does_not_invent_motion_where_the_odometry_is_right():
 
 
 def test_scan_to_scan_poses_keep_the_walls_static_while_turning(turning):
-    odo = score(turning.truth, classify_log(turning.log, Params(pose_refinement="odometry")).labels).sa
-    s2s = score(turning.truth, classify_log(turning.log, Params(pose_refinement="scan_to_scan")).labels).sa
+    odo = score(turning.truth, classify_log(turning.log, Params(pose_refinement="odometry", map_labels=False)).labels).sa
+    s2s = score(turning.truth, classify_log(turning.log, Params(pose_refinement="scan_to_scan", map_labels=False)).labels).sa
     assert s2s > odo + 0.01 and s2s > 0.98
 
 

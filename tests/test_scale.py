@@ -214,13 +214,14 @@ def fleet(tmp_path, scene):
 
 def test_directory_with_a_process_pool_skip_and_force(fleet, tmp_path, scene):
     out = tmp_path / "out"
-    args = ["classify", str(fleet), "-o", str(out), "-q", "--window", "5"]
+    args = ["classify", str(fleet), "-o", str(out), "-q", "--window", "5", "--no-map-labels"]  # (map labels: elsewhere)
     r = runner.invoke(app, args + ["--jobs", "2"])
     assert r.exit_code == 1, r.output  # bad.log failed
     assert "bad.log:1:" in r.output and "3 logs: 2 classified, 0 skipped, 1 failed" in r.output
     assert sorted(p.name for p in out.iterdir()) == ["a.labels.npz", "b.labels.npz"]
     a = read_labels(out / "a.labels.npz")
-    np.testing.assert_array_equal(a.labels, classify_log(scene.log, Params(window=5)).labels)
+    np.testing.assert_array_equal(a.labels, classify_log(scene.log, Params(window=5, map_labels=False)).labels)
+    assert a.map_labels is None
     assert read_labels(out / "b.labels.npz").labels.shape == (33, 180)
     # a re-run skips the finished outputs and says so; bad.log is tried again
     stamp = (out / "a.labels.npz").stat().st_mtime_ns
@@ -229,7 +230,7 @@ def test_directory_with_a_process_pool_skip_and_force(fleet, tmp_path, scene):
     assert "skipped a.log" in r.output and "skipped b.log" in r.output and "bad.log:1:" in r.output
     assert (out / "a.labels.npz").stat().st_mtime_ns == stamp
     # an output of other parameters is not finished (the batching ones do not count)
-    done = Params(window=5)
+    done = Params(window=5, map_labels=False)
     assert is_finished(out / "a.labels.npz", done) and is_finished(out / "a.labels.npz", done.replace(chunk_windows=7))
     assert not is_finished(out / "a.labels.npz", done.replace(window=6))
     assert not is_finished(out / "a.labels.npz", done.replace(delta0_m=0.06))

@@ -318,7 +318,7 @@ def test_pipeline_takes_the_solver_and_the_constraint():
 
     assert Params().solver == "seeded" and Params().nonempty is False
     log = demo_scene(n_scans=12, n_beams=40).log
-    res = classify_log(log, Params(window=4, nonempty=True, chunk_windows=16))
+    res = classify_log(log, Params(window=4, nonempty=True, chunk_windows=16, map_labels=False))
     assert res.labels.shape == (12, 40) and np.all(np.isfinite(res.energy))
     assert np.all((res.status == INFEASIBLE) == (res.n_players < 2))
 

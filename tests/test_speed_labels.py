@@ -63,7 +63,7 @@ def test_real_log_labels_and_poses_unchanged(name, reference):
     configs = _configs(reference)
     assert digest(prepare_log(log, configs["target"]).laser_poses) == reference["refined_poses"][name]
     for cname, params in configs.items():
-        got = digest(classify_log(log, params).labels)
+        got = digest(classify_log(log, params.replace(map_labels=False)).labels)
         assert got == reference["labels"][f"{name}/{cname}"], f"{name}, {cname}: the labels changed"
 
 
@@ -76,7 +76,7 @@ def test_generated_scene_labels_unchanged(reference):
     configs = _configs(reference)
     np.testing.assert_array_equal(prepare_log(log, configs["target"]).laser_poses, want["poses"])
     for cname, params in configs.items():
-        got = classify_log(log, params).labels
+        got = classify_log(log, params.replace(map_labels=False)).labels
         assert got.shape == want[cname].shape
         changed = int((got != want[cname]).sum())
         assert changed == 0, f"{cname}: {changed} labels of the generated scene changed"
@@ -97,7 +97,7 @@ def record() -> None:
         log = read_log(DATA / f"{name}.log")
         ref["refined_poses"][name] = digest(prepare_log(log, configs["target"]).laser_poses)
         for cname, params in configs.items():
-            ref["labels"][f"{name}/{cname}"] = digest(classify_log(log, params).labels)
+            ref["labels"][f"{name}/{cname}"] = digest(classify_log(log, params.replace(map_labels=False)).labels)
     import subprocess
 
     ref["recorded_at"] = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,

@@ -36,7 +36,7 @@ def _streamed(log, params, seed=0):
 
 
 def _assert_same_as_batch(log, params, seed=0):
-    batch = classify_log(log, params, seed=seed)
+    batch = classify_log(log, params.replace(map_labels=False), seed=seed)  # the stream has no map labels
     labels, poses, energy, counts = _streamed(log, params, seed)
     np.testing.assert_array_equal(labels, batch.labels)
     # icm_random's iterations depend on the window's key (its labels rarely do)
