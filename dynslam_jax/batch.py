@@ -50,7 +50,8 @@ def _is_glob(arg: str) -> bool:
 
 def expand_logs(args: Sequence[str | Path]) -> tuple[list[Path], bool]:
     """The logs that ``args`` name: files as given, the log files (by extension, sorted) inside
-    each directory, and the matches (sorted) of each glob pattern; duplicates dropped.
+    each directory, and the matches (sorted) of each glob pattern; duplicates dropped. A ROS 2
+    bag directory (``metadata.yaml`` inside) is one log, given or found.
 
     Returns the paths and whether any argument was a directory or a pattern (then the
     output is a directory even for one match). A file that does not exist is kept, so that
@@ -59,22 +60,26 @@ def expand_logs(args: Sequence[str | Path]) -> tuple[list[Path], bool]:
     Raises:
       InputError: a directory with no log file, or a pattern that matches none.
     """
-    from .io import READERS
+    from .io import READERS, is_bag_directory
+
+    def is_log(q: Path) -> bool:
+        return (q.is_file() and q.suffix.lower() in READERS) or is_bag_directory(q)
 
     out: list[Path] = []
     many = False
     for arg in args:
         p = Path(arg)
-        if p.is_dir():
+        if is_bag_directory(p):  # a ROS 2 bag is a directory, and one log
+            out.append(p)
+        elif p.is_dir():
             many = True
-            found = sorted(q for q in p.iterdir() if q.is_file() and q.suffix.lower() in READERS)
+            found = sorted(q for q in p.iterdir() if is_log(q))
             if not found:
                 raise InputError(f"{p}: no log file in the directory (expected {', '.join(READERS)})")
             out += found
         elif not p.exists() and _is_glob(str(arg)):
             many = True
-            found = sorted(Path(q) for q in glob.glob(str(arg), recursive=True)
-                           if Path(q).is_file() and Path(q).suffix.lower() in READERS)
+            found = sorted(Path(q) for q in glob.glob(str(arg), recursive=True) if is_log(Path(q)))
             if not found:
                 raise InputError(f"{arg}: the pattern matches no log file (expected {', '.join(READERS)})")
             out += found
@@ -112,14 +117,14 @@ def classify_file(path: Path, target: Path, params: Params, progress: Callable[[
     'map labels' and 'writing' as they start. Returns the log and its
     :class:`~dynslam_jax.pipeline.Classification`.
     """
-    from .io import RECORDINGS, open_recording, read_log, write_labels
+    from .io import RECORDINGS, log_suffix, open_recording, read_log, write_labels
     from .io.mcap import write_labelled_copy, write_mcap_log
     from .io.ros_read import read_scans, recording_kind
     from .pipeline import classify_cloud_log, classify_log
 
     phase = phase or (lambda name: None)
     phase("reading")
-    suffix, to_mcap = path.suffix.lower(), target.suffix.lower() == ".mcap"
+    suffix, to_mcap = log_suffix(path), target.suffix.lower() == ".mcap"
     ranges = dict(max_range_m=params.max_range_m, min_range_m=params.min_range_m)
     topics = dict(odom_topic=params.odom_topic, odom_frame=params.odom_frame)
     read, kind = None, "scan"

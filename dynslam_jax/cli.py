@@ -12,6 +12,11 @@ from typing import Any, Optional
 import typer
 import typer.core
 
+from .io import READERS
+
+#: what a log argument accepts, for the help texts (the registered readers)
+_LOG_INPUTS = f"{', '.join(READERS)}, or a ROS 2 bag directory"
+
 
 def _no_bool_metavar(params: list) -> list:
     """On/off flags without a type in the help (typer would show '<bool>' for them)."""
@@ -396,7 +401,7 @@ def _classify_signature() -> inspect.Signature:
 
     params = [
         inspect.Parameter("logs", inspect.Parameter.POSITIONAL_OR_KEYWORD, annotation=list[Path],
-                          default=typer.Argument(..., help="Log files (.log, .txt, .clf, .mcap).", show_default=False)),
+                          default=typer.Argument(..., help=f"Log files ({_LOG_INPUTS}), directories of them, glob patterns.", show_default=False)),
         inspect.Parameter("output", inspect.Parameter.KEYWORD_ONLY, annotation=Path,
                           default=typer.Option(..., "--output", "-o", help="Labels .npz or labelled .mcap (one log), or a directory of .npz (several).")),
         inspect.Parameter("config", inspect.Parameter.KEYWORD_ONLY, annotation=Optional[Path],
@@ -503,7 +508,7 @@ app.command("classify")(classify)
 
 @app.command()
 def convert(
-    log: Path = typer.Argument(..., help="Input log (.log, .txt, .clf: CMU or CARMEN text; .mcap; .bag, .db3: ROS bags).",
+    log: Path = typer.Argument(..., help="Input log (.log, .txt, .clf: CMU or CARMEN text; .mcap; .bag, .db3, a ROS 2 bag directory: ROS bags).",
                                show_default=False),
     output: Path = typer.Argument(..., help="Output log (.mcap: ROS 2; .clf: CARMEN, metres; .log, .txt: CMU, centimetres).",
                                   show_default=False),
@@ -719,7 +724,7 @@ def score(
 
 @app.command("sweep")
 def sweep_command(
-    logs: Optional[list[Path]] = typer.Argument(None, help="Log files (.log, .txt, .clf, .mcap scans).", show_default=False),
+    logs: Optional[list[Path]] = typer.Argument(None, help=f"Log files ({_LOG_INPUTS}; laser scans).", show_default=False),
     grid: list[str] = typer.Option([], "--grid", "-g", help="NAME=LO:HI:N, N values from LO to HI (repeatable: a product grid)."),
     output: Optional[Path] = typer.Option(None, "--output", "-o", help="CSV to write (a .json and, for 2-D grids, a .png beside it)."),
     truth: list[Path] = typer.Option([], "--truth", help="True labels .npz of each log, in order (default: <stem>.truth.npz beside the log, if there)."),
@@ -905,7 +910,7 @@ def tune(
 
 @app.command("map")
 def map_command(
-    log_path: Path = typer.Argument(..., metavar="LOG", help="Log file (.log, .txt, .clf, .mcap, .bag, .db3).", show_default=False),
+    log_path: Path = typer.Argument(..., metavar="LOG", help=f"Log file ({_LOG_INPUTS}).", show_default=False),
     output: Path = typer.Option(..., "--output", "-o", help="Directory for the outputs (created if missing)."),
     labels: Optional[Path] = typer.Option(None, "--labels", help="Labels .npz from `dynslam classify` (else the log is classified first)."),
     no_filter: bool = typer.Option(False, "--no-filter", help="Map with every beam, the moving ones too."),
@@ -1025,8 +1030,7 @@ def _ms(seconds) -> str:
 
 @app.command("stream")
 def stream_command(
-    log_path: Path = typer.Argument(..., metavar="IN", help="Log to replay (.log, .txt, .clf, .mcap; whatever "
-                                    "read_log reads).", show_default=False),
+    log_path: Path = typer.Argument(..., metavar="IN", help=f"Log to replay ({_LOG_INPUTS}).", show_default=False),
     output: Path = typer.Option(..., "--output", "-o", help="The labelled MCAP (.mcap), written as the labels come."),
     rate: float = typer.Option(1.0, "--rate", help="Replay speed: 1 the recorded rate, 2 twice as fast, 0 as fast "
                                "as possible."),

@@ -127,7 +127,7 @@ class Params:
     # --- poses (dynslam_jax/poses.py, before the windows) --------------------------------
     laser_time_offset_s: float = _field(
         0.0, "the scans were taken this long before their stamps: each laser pose is read from "
-        "the log's pose track at stamp - offset (s, or stamp units; `dynslam poses` estimates it)",
+        "the log's pose track at stamp - offset (s, or stamp units; find_time_offset estimates it)",
         static=True,
     )
     find_time_offset: bool = _field(

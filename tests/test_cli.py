@@ -105,3 +105,29 @@ def test_params_command_lists_every_parameter():
     assert result.exit_code == 0
     for name in ("window", "gate_radius_m", "delta0_m", "solver"):
         assert name in result.output
+
+
+def test_help_texts_name_only_commands_that_exist_and_every_reader():
+    """Each command's help (its text and every option's) names only commands that exist, and
+    every log argument lists every registered reader."""
+    import re
+
+    import typer.main
+
+    from dynslam_jax.io import READERS
+
+    group = typer.main.get_command(app)
+    names = set(group.commands)
+    texts = {"": group.help or ""}
+    for name, cmd in group.commands.items():
+        texts[name] = "\n".join([cmd.help or ""] + [getattr(p, "help", None) or "" for p in cmd.params])
+    for name, text in texts.items():
+        for found in re.findall(r"`?dynslam ([a-z][a-z0-9-]*)", text):
+            assert found in names, f"dynslam {name} --help names 'dynslam {found}', which does not exist"
+    log_args = [(name, p) for name, cmd in group.commands.items() for p in cmd.params
+                if p.param_type_name == "argument" and p.name in ("logs", "log", "log_path") and name != "show"]
+    assert {name for name, _ in log_args} >= {"classify", "sweep", "map", "stream", "convert"}
+    for name, p in log_args:
+        listed = set(re.findall(r"\.[a-z0-9]+\b", p.help))
+        assert set(READERS) <= listed, f"dynslam {name}: {p.name} lists {sorted(listed)}, not every reader"
+        assert "bag directory" in p.help

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from mcap_ros2.writer import Writer as Ros2McapWriter
 from rosbags.rosbag1 import Writer as Bag1Writer
+from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as Bag2Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from typer.testing import CliRunner
@@ -88,14 +89,15 @@ def _typename(store, annotation: str) -> str:
     raise KeyError(annotation)
 
 
-def write_bag(path: Path, log, *, topics=("/scan",), odometry="odom"):
+def write_bag(path: Path, log, *, topics=("/scan",), odometry="odom", storage=StoragePlugin.SQLITE3):
     """``log`` as a ROS 1 .bag or ROS 2 .db3 written by rosbags: LaserScan on ``topics``,
-    odometry on /odom (Odometry) or /tf (``odometry='tf'``) or none."""
-    ros2 = path.suffix == ".db3"
+    odometry on /odom (Odometry) or /tf (``odometry='tf'``) or none. ``path`` without a suffix:
+    the ROS 2 bag directory as ``ros2 bag record`` leaves it (metadata.yaml and ``storage``)."""
+    ros2 = path.suffix in (".db3", "")  # no suffix: the ROS 2 bag directory itself
     store = ROS2 if ros2 else ROS1
     if ros2:
         folder = path.with_suffix("")
-        writer = Bag2Writer(folder, version=9)
+        writer = Bag2Writer(folder, version=9, storage_plugin=storage)
     else:
         writer = Bag1Writer(path)
     ser = store.serialize_cdr if ros2 else store.serialize_ros1
@@ -112,7 +114,7 @@ def write_bag(path: Path, log, *, topics=("/scan",), odometry="odom"):
                 w.write(conns["/tf"], ns, ser(_build(store, TFM, tfm), TFM))
             for t in topics:
                 w.write(conns[t], ns, ser(_build(store, SCAN, scan), SCAN))
-    if ros2:
+    if path.suffix == ".db3":
         (folder / f"{folder.name}.db3").rename(path)
     return path
 
@@ -173,6 +175,31 @@ def test_classify_a_bag_from_the_cli_and_write_labels_as_mcap(tmp_path):
     np.testing.assert_array_equal(labels, classify(read_log(bag), window=5))
     back = read_log(out, scan_topic="/scan/static")  # labels written back as MCAP
     np.testing.assert_array_equal(back.valid, labels == 0)
+
+
+@pytest.mark.parametrize("storage", [StoragePlugin.SQLITE3, StoragePlugin.MCAP], ids=["sqlite3", "mcap"])
+def test_a_ros2_bag_directory_is_one_log(small, tmp_path, storage):
+    """A ROS 2 bag is a directory (metadata.yaml + storage): read as one log, classified to the
+    one file -o names (not a folder of outputs), and found as one log inside a directory."""
+    bag = write_bag(tmp_path / "run_bag", small, storage=storage)
+    assert bag.is_dir() and (bag / "metadata.yaml").is_file()
+    log = read_log(bag)
+    np.testing.assert_array_equal(log.ranges_m[log.valid], small.ranges_m[small.valid])
+    np.testing.assert_allclose(log.laser_poses, small.laser_poses, atol=1e-9)
+    out = tmp_path / "run.npz"
+    res = runner.invoke(app, ["classify", str(bag), "-o", str(out), "-q", "--window", "5", "--no-map-labels"])
+    assert res.exit_code == 0, res.output
+    assert out.is_file() and read_labels(out).labels.shape == (small.n_scans, small.n_beams)
+    fleet = tmp_path / "fleet"
+    fleet.mkdir()
+    bag.rename(fleet / "run_bag")
+    res = runner.invoke(app, ["classify", str(fleet), "-o", str(tmp_path / "labels"), "-q", "--window", "5",
+                              "--no-map-labels"])
+    assert res.exit_code == 0, res.output
+    assert [p.name for p in (tmp_path / "labels").iterdir()] == ["run_bag.labels.npz"]
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    assert "not a ROS 2 bag (no metadata.yaml)" in _error(plain)
 
 
 def _error(path: Path, **options) -> str:

@@ -22,6 +22,8 @@ from .text import read_text_log, write_text_log
 
 __all__ = [
     "READERS",
+    "is_bag_directory",
+    "log_suffix",
     "WRITERS",
     "read_log",
     "write_log",
@@ -64,9 +66,26 @@ WRITERS: dict[str, Callable[..., None]] = {
 }
 
 
+def is_bag_directory(path: str | Path) -> bool:
+    """A ROS 2 bag as ``ros2 bag record`` writes it: a directory holding ``metadata.yaml`` and its
+    storage files (sqlite3 ``.db3`` or ``.mcap``). It is one log, read as a bag."""
+    path = Path(path)
+    return path.is_dir() and (path / "metadata.yaml").is_file()
+
+
+def log_suffix(path: str | Path) -> str:
+    """The format key of ``path`` in :data:`READERS` / :data:`RECORDINGS`: its extension, lower
+    case; ``.db3`` (a ROS bag, whichever its storage) for a ROS 2 bag directory."""
+    path = Path(path)
+    return ".db3" if is_bag_directory(path) else path.suffix.lower()
+
+
 def _format(path: Path, table: dict) -> Callable:
-    fn = table.get(path.suffix.lower())
+    fn = table.get(log_suffix(path))
     if fn is None:
+        if path.is_dir():
+            raise LogFormatError(path, "a directory that is not a ROS 2 bag (no metadata.yaml); expected a log "
+                                       f"file ({', '.join(table)}) or a ROS 2 bag directory")
         raise LogFormatError(
             path, f"unknown log format {path.suffix or '(no extension)'!r}; expected one of {', '.join(table)}"
         )

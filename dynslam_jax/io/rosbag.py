@@ -81,19 +81,23 @@ class BagSource:
 
 @contextlib.contextmanager
 def open_bag(path: str | Path) -> Iterator[BagSource]:
-    """The bag ``path`` (``.bag``: ROS 1, ``.db3``: ROS 2), open as a :class:`BagSource`."""
+    """The bag ``path`` (``.bag``: ROS 1, ``.db3``: ROS 2, or a ROS 2 bag directory, sqlite3 or MCAP
+    storage), open as a :class:`BagSource`."""
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
     path = Path(path)
     damage = _damage()
-    if not path.is_file():
-        raise LogFormatError(path, "no such file" if not path.exists() else "not a file (expected a .bag or .db3 file)")
+    bag_dir = path.is_dir() and (path / "metadata.yaml").is_file()  # a ROS 2 bag as `ros2 bag record` writes it
+    if not (path.is_file() or bag_dir):
+        raise LogFormatError(path, "no such file" if not path.exists() else
+                             "not a file (expected a .bag or .db3 file, or a ROS 2 bag directory with metadata.yaml)")
     try:
         reader = AnyReader([path], default_typestore=get_typestore(Stores.LATEST))
         reader.open()
     except damage as err:
-        kind = "ROS 1 bag" if path.suffix.lower() == ".bag" else "ROS 2 bag (sqlite3 .db3)"
+        kind = ("ROS 1 bag" if path.suffix.lower() == ".bag" else "ROS 2 bag directory" if bag_dir
+                else "ROS 2 bag (sqlite3 .db3)")
         raise LogFormatError(path, f"not a complete {kind} (truncated or corrupt: {brief(err)})") from None
     try:
         yield BagSource(path, reader, damage)
