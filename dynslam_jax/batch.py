@@ -156,7 +156,8 @@ def classify_file(path: Path, target: Path, params: Params, progress: Callable[[
             write_mcap_log(log, target, labels=result.labels, map_labels=result.map_labels,
                            range_min_m=params.min_range_m, range_max_m=params.max_range_m, params_json=params.to_json())
     else:
-        write_labels(target, result.labels, log.stamps, params.to_json(), map_labels=result.map_labels)
+        write_labels(target, result.labels, log.stamps, params.to_json(), map_labels=result.map_labels,
+                     poses=result.poses)
     return log, result
 
 

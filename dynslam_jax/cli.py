@@ -102,21 +102,24 @@ def _options(
 def _error(message: str, bar=None) -> None:
     """Print ``error: message`` on standard error (results and summaries go to standard output).
 
-    ``bar``: a rich Progress that may be live. Its console is standard output, so the line is
-    not printed through it (nor through ``print(file=sys.stderr)``, which rich redirects into
-    that console while the bar is live); the bar is lifted for the line and drawn again below
-    it, so that on a terminal the line does not run into the bar.
-    """
+    ``bar``: a rich Progress that may be live (:func:`_above_bar`)."""
+    _above_bar(f"error: {message}", bar, err=True)
+
+
+def _above_bar(text: str, bar=None, *, err: bool) -> None:
+    """``text`` on standard error (``err``) or output. ``bar``: a rich Progress that may be live on
+    standard error; it is lifted for the line and drawn again below it, so that on a terminal
+    the line does not run into the bar (and is not redirected into the bar's console)."""
     live = getattr(bar, "live", None)
     if live is None or not live.is_started:
-        typer.echo(f"error: {message}", err=True)
+        typer.echo(text, err=err)
         return
     transient, overflow = live.transient, live.vertical_overflow
     live.transient = True  # so that stop() erases the bar
     live.stop()
     live.transient, live.vertical_overflow = transient, overflow
     try:
-        typer.echo(f"error: {message}", err=True)
+        typer.echo(text, err=err)
     finally:
         live.start(refresh=True)
 
@@ -158,12 +161,16 @@ def _params(config: Optional[Path], flags: dict[str, Any], *, default=None):
 
 
 class _Phases:
-    """Progress lines of long commands: ``NAME  PHASE  ━━━━━━  done/total scans  0:00:05``.
+    """Progress lines of long commands, on standard error: ``NAME  PHASE  ━━━━━━  done/total scans  0:00:05``.
 
     Each log gets a task; :meth:`phase` names what it is doing (reading, compiling, classifying,
-    registering, writing) and :meth:`scans` counts scans towards a known total; the display is
-    redrawn at every change, so the last state shown is the last one reached.
+    registering, writing) and :meth:`scans` counts scans towards a known total. On a terminal a
+    rich bar, redrawn at every change (the last state shown is the last one reached); when
+    standard error is not a terminal (a pipe, a file, CI), plain lines: one per phase and one
+    every :attr:`EVERY_S` seconds of counting. Results go to standard output (:meth:`result`).
     """
+
+    EVERY_S = 2.0  #: seconds between the plain lines of one phase's count
 
     def __init__(self, quiet: bool):
         from rich.console import Console
@@ -177,11 +184,15 @@ class _Phases:
                 s = int(time.monotonic() - task.fields["t0"])
                 return Text(f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}", style="progress.elapsed")
 
+        console = Console(stderr=True)  # this command's terminal, not one rich saw earlier in the process
+        self.plain = not quiet and not console.is_terminal
+        self.quiet = quiet
         self.bar = Progress(
             TextColumn("{task.fields[name]}"), TextColumn("[bold]{task.fields[phase]:<17}"), BarColumn(),
-            TextColumn("{task.fields[count]}"), Elapsed(), disable=quiet, transient=False,
-            console=Console(),  # this command's terminal, not one rich saw earlier in the process
+            TextColumn("{task.fields[count]}"), Elapsed(), disable=quiet or self.plain, transient=False,
+            console=console, redirect_stdout=False,  # results stay on standard output
         )
+        self._last: dict[int, float] = {}
 
     def __enter__(self) -> "_Phases":
         self.bar.__enter__()
@@ -190,9 +201,13 @@ class _Phases:
     def __exit__(self, *exc) -> None:
         self.bar.__exit__(*exc)
 
-    @property
-    def console(self):
-        return self.bar.console
+    def _line(self, task: int) -> None:
+        t = self.bar.tasks[[x.id for x in self.bar.tasks].index(task)]
+        f = t.fields
+        elapsed = time.monotonic() - f["t0"]
+        typer.echo(f"{f['name']}: {f['phase']}" + (f" {f['count']}" if f["count"] else "") + f" ({elapsed:.0f} s)",
+                   err=True)
+        self._last[task] = time.monotonic()
 
     def add(self, name: str) -> int:
         return self.bar.add_task("", total=None, name=name, phase="starting", count="", t0=time.monotonic())
@@ -201,15 +216,24 @@ class _Phases:
         """A new phase: its bar restarts, counting to ``total`` scans (None: no count)."""
         self.bar.update(task, phase=name, total=total, completed=0, count="" if total is None else f"0/{total} scans")
         self.bar.refresh()
+        if self.plain:
+            self._line(task)
 
     def scans(self, task: int, done: int, total: int) -> None:
         _check_interrupted()
         self.bar.update(task, total=total, completed=done, count=f"{done}/{total} scans")
         self.bar.refresh()
+        if self.plain and time.monotonic() - self._last.get(task, 0.0) >= self.EVERY_S:
+            self._line(task)
 
     def remove(self, task: int) -> None:
         self.bar.remove_task(task)
         self.bar.refresh()
+        self._last.pop(task, None)
+
+    def result(self, text: str) -> None:
+        """A result line on standard output, above a live bar."""
+        _above_bar(text, self.bar, err=False)
 
 
 def _pipeline_callbacks(bar: _Phases, task: int):
@@ -305,7 +329,8 @@ def _classify_here(paths: list[Path], targets: list[Path], params, quiet: bool, 
 
                     phase("drawing")
                     scans = parse_scans(plot_scans, log.n_scans) if plot_scans else None
-                    plot_labels(log, result.labels, plot, title=path.name, scans=scans, map_labels=result.map_labels)
+                    plot_labels(log, result.labels, plot, title=path.name, scans=scans, map_labels=result.map_labels,
+                                poses=result.poses)
             except DynslamError as err:
                 results.append(LogResult(str(path), str(target), "failed", seconds=time.perf_counter() - t0,
                                          error=str(err)))
@@ -318,10 +343,9 @@ def _classify_here(paths: list[Path], targets: list[Path], params, quiet: bool, 
             seconds = time.perf_counter() - t0
             results.append(LogResult(str(path), str(target), "done", log.n_scans, dyn, ret, seconds, transient=transient))
             bar.remove(task)
-            bar.console.print(_done_line(path.name, log.n_scans, dyn / max(ret, 1), seconds, target,
-                                         transient / max(ret, 1) if transient >= 0 else None)
-                              + (f", picture {plot}" if plot is not None else ""),
-                              markup=False, highlight=False, soft_wrap=True)
+            bar.result(_done_line(path.name, log.n_scans, dyn / max(ret, 1), seconds, target,
+                                  transient / max(ret, 1) if transient >= 0 else None)
+                       + (f", picture {plot}" if plot is not None else ""))
     return results
 
 
@@ -580,16 +604,24 @@ def demo(
     from .io.atomic import all_or_nothing
 
     _check_output(output, directory=True)
-    scene = demo_scene(seed=seed)
     params = Params()
-    t0 = time.perf_counter()
     try:
-        result = classify_log(scene.log, params)
-        with all_or_nothing(output):
-            write_labels(output / "demo.labels.npz", result.labels, scene.log.stamps, params.to_json(),
-                         map_labels=result.map_labels)
-            picture = plot_labels(scene.log, result.labels, output / "demo.png", truth=scene.truth, title="demo",
-                                  map_labels=result.map_labels, map_truth=scene.map_truth)
+        with _Phases(quiet=False) as bar:  # on standard error: the first command a user runs is not silent
+            task = bar.add("demo")
+            bar.phase(task, "generating")
+            scene = demo_scene(seed=seed)
+            t0 = time.perf_counter()
+            progress, phase = _pipeline_callbacks(bar, task)
+            phase("classifying")
+            progress(0, scene.log.n_scans)
+            result = classify_log(scene.log, params, progress=progress, phase=phase)
+            bar.phase(task, "drawing")
+            with all_or_nothing(output):
+                write_labels(output / "demo.labels.npz", result.labels, scene.log.stamps, params.to_json(),
+                             map_labels=result.map_labels, poses=result.poses)
+                picture = plot_labels(scene.log, result.labels, output / "demo.png", truth=scene.truth, title="demo",
+                                      map_labels=result.map_labels, map_truth=scene.map_truth, poses=result.poses)
+            bar.remove(task)
     except DynslamError as err:
         _fail(str(err))
     lab, truth = result.labels, scene.truth
@@ -1317,7 +1349,7 @@ def show(
                 raise InputError(f"{truth}: true labels have shape {tru.shape}, the labels {lab.labels.shape}; expected the same")
         sel = parse_scans(scans, log.n_scans) if scans else None
         plot_labels(log, lab.labels, output, truth=tru, title=log_path.name, scans=sel, px_per_m=px_per_m,
-                    map_labels=lab.map_labels, map_truth=tru_map)
+                    map_labels=lab.map_labels, map_truth=tru_map, poses=lab.poses)  # the labels' own frame
     except DynslamError as err:
         _fail(str(err))
     picked = range(log.n_scans)[sel or slice(None)]

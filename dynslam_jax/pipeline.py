@@ -45,6 +45,9 @@ class Classification(NamedTuple):
     # (n_scans, n_beams) int8: 1 not a permanent part of the world (moving now, or where other times
     # of the log see free space), 0 permanent, -1 no return; None with map_labels off
     map_labels: np.ndarray | None = None
+    # (n_scans, 3) float64 laser poses (x_m, y_m, theta_rad) of the frame the labels were found in:
+    # the map poses (agreeing across revisits) with map labels, else the refined window poses
+    poses: np.ndarray | None = None
 
 
 def player_evidence(feats: WindowFeatures, evidence: str) -> jnp.ndarray:
@@ -150,13 +153,15 @@ def map_options(params: Params) -> dict:
 
 
 def map_pass(log: LaserLog, labels: np.ndarray, params: Params, *, mesh=None, chunk: int | None = None,
-             seed: int = 0, progress: Callable[[int, int], None] | None = None) -> np.ndarray:
+             seed: int = 0, progress: Callable[[int, int], None] | None = None, with_poses: bool = False):
     """(n_scans, n_beams) int8 map labels of ``log`` (its poses the classifier's, e.g.
     ``prepare_log``'s) given its window ``labels``: map poses and long-horizon companions
-    (:mod:`dynslam_jax.horizon`), then :func:`classify_map_windows` in chunks."""
-    from .horizon import long_companions, map_poses, with_poses
+    (:mod:`dynslam_jax.horizon`), then :func:`classify_map_windows` in chunks. With
+    ``with_poses``: (map labels, the map poses (n_scans, 3))."""
+    from .horizon import with_poses as _with_poses
+    from .horizon import long_companions, map_poses
 
-    mlog = with_poses(log, map_poses(log, params).poses)
+    mlog = _with_poses(log, map_poses(log, params).poses)
     comp = long_companions(mlog, mlog.laser_poses, params)
     turn = turn_per_scan(log.laser_poses)
     ref = np.arange(log.n_scans)
@@ -170,7 +175,7 @@ def map_pass(log: LaserLog, labels: np.ndarray, params: Params, *, mesh=None, ch
         return classify_map_windows(_place(batch, mesh), angles, reach, num, _place(keys, mesh), **opts)[:1]
 
     (out,) = _run_chunks(len(ref), chunk, seed + 1, run, progress)
-    return out
+    return (out, np.asarray(mlog.laser_poses)) if with_poses else out
 
 
 _SOLVE = ("solver", "max_iter", "init", "unmatched", "static_group", "nonempty", "smooth_span", "evidence",
@@ -442,11 +447,11 @@ def classify_log(
 
     out = _run_chunks(len(ref), chunk, seed, run, progress)
     if not params.map_labels:
-        return Classification(*out, params)
+        return Classification(*out, params, None, np.asarray(log.laser_poses))
     if phase is not None:
         phase("map labels")
-    maps = map_pass(log, out[0], params, mesh=mesh, chunk=chunk, seed=seed, progress=progress)
-    return Classification(*out, params, maps)
+    maps, poses = map_pass(log, out[0], params, mesh=mesh, chunk=chunk, seed=seed, progress=progress, with_poses=True)
+    return Classification(*out, params, maps, poses)
 
 
 class WindowEvidence(NamedTuple):

@@ -7,6 +7,7 @@ at most :data:`MAX_PX` pixels a side; the legend sits above the axes, never over
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -17,9 +18,10 @@ from .io.atomic import atomic_path
 from .log import LaserLog
 
 __all__ = ["plot_labels", "draw_labels", "classes", "label_figure", "sized_axes", "legend_above", "parse_scans", "dot_px",
-           "PX_PER_M", "MAX_PX"]
+           "extent", "PX_PER_M", "MAX_PX", "CROP_SHARE"]
 
-STATIC_COLOUR, DYNAMIC_COLOUR, TRANSIENT_COLOUR = "0.55", "#d62728", "#ff7f0e"
+#: one colour scheme for every picture (``--plot``, ``show``, ``demo``, ``map``'s map_labels.png)
+STATIC_COLOUR, DYNAMIC_COLOUR, TRANSIENT_COLOUR, PATH_COLOUR = "0.55", "#d62728", "#ff7f0e", "b"
 PX_PER_M = 40.0  # pixels per metre at least (unless MAX_PX caps it)
 MIN_PX = 1200  # a zoomed picture is scaled up to this many pixels on its longer side
 MAX_PX = 6000  # longest side of one panel, pixels
@@ -87,7 +89,7 @@ def draw_labels(ax, log: LaserLog, labels: np.ndarray, *, scans: slice | None = 
         drawn[value] = int(sel.sum())
         ax.scatter(pts[sel][:, 0], pts[sel][:, 1], s=points_px(diameter), c=colour, linewidths=0,
                    label=f"{names[value]} ({sel.sum()})", zorder=2 + (value > 0) + (value == 1))
-    ax.plot(log.laser_poses[scans, 0], log.laser_poses[scans, 1], "b-", lw=1, label="laser path", zorder=4)
+    ax.plot(log.laser_poses[scans, 0], log.laser_poses[scans, 1], "-", c=PATH_COLOUR, lw=1, label="laser path", zorder=4)
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -98,11 +100,25 @@ def draw_labels(ax, log: LaserLog, labels: np.ndarray, *, scans: slice | None = 
     return drawn
 
 
-def _extent(log: LaserLog, scans: slice) -> tuple[float, float, float, float]:
-    """(x0, x1, y0, y1) metres around the valid endpoints and the path of ``scans``, 0.5 m margin."""
+#: the share of the endpoints left outside the picture on each side of each axis: a few sparse
+#: returns far away do not set the bounds (robust bounds, :func:`extent`)
+CROP_SHARE = 0.02
+
+
+def extent(log: LaserLog, scans: slice, *, crop: float = CROP_SHARE) -> tuple[float, float, float, float]:
+    """(x0, x1, y0, y1) metres around what ``scans`` see: the endpoints between the ``crop`` and
+    1 - ``crop`` quantiles on each axis (all of them when there are fewer than 100) and the whole
+    laser path, 0.5 m margin."""
     pts = log.endpoints_world()[scans].reshape(-1, 2)
-    pts = np.concatenate([pts[np.isfinite(pts[:, 0])], log.laser_poses[scans, :2]])
-    lo, hi = pts.min(axis=0) - 0.5, pts.max(axis=0) + 0.5
+    pts = pts[np.isfinite(pts[:, 0])]
+    path = log.laser_poses[scans, :2]
+    if len(pts) >= 100 and crop > 0:
+        lo, hi = np.quantile(pts, crop, axis=0), np.quantile(pts, 1.0 - crop, axis=0)
+    elif len(pts):
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+    else:
+        lo, hi = path.min(axis=0), path.max(axis=0)
+    lo, hi = np.minimum(lo, path.min(axis=0)) - 0.5, np.maximum(hi, path.max(axis=0)) + 0.5
     return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
 
 
@@ -148,10 +164,15 @@ def label_figure(
     max_px: int = MAX_PX,
     map_labels: np.ndarray | None = None,
     map_truth: np.ndarray | None = None,
+    poses: np.ndarray | None = None,
 ):
-    """The figure :func:`plot_labels` saves: returns (fig, axes, scale in pixels per metre)."""
+    """The figure :func:`plot_labels` saves: returns (fig, axes, scale in pixels per metre).
+    ``poses`` (n_scans, 3): the laser poses to draw in (the classifier's, e.g.
+    ``Classification.poses``); None: the log's own."""
     scans = scans or slice(None)
-    x0, x1, y0, y1 = _extent(log, scans)
+    if poses is not None:
+        log = dataclasses.replace(log, laser_poses=np.asarray(poses, np.float64))
+    x0, x1, y0, y1 = extent(log, scans)
     panels = [("classified", labels, map_labels)] + (
         [("truth", truth, map_truth if map_labels is not None else None)] if truth is not None else [])
     longest = max(x1 - x0, y1 - y0)
@@ -183,16 +204,18 @@ def plot_labels(
     max_px: int = MAX_PX,
     map_labels: np.ndarray | None = None,
     map_truth: np.ndarray | None = None,
+    poses: np.ndarray | None = None,
 ) -> Path:
-    """Draw the beam endpoints of ``scans`` in the odometry frame: static grey, dynamic red, the
-    laser path blue; with ``map_labels``, the static beams that are not a permanent part of the
-    world orange (transient); with ``truth`` (and ``map_truth``), a second panel shows the true
-    labels. The picture is sized by the ground it shows (see the module doc). Written atomically
-    as PNG."""
+    """Draw the beam endpoints of ``scans`` in the frame of ``poses`` (the classifier's laser
+    poses, e.g. ``Classification.poses``; None: the log's odometry): static grey, dynamic red,
+    the laser path blue; with ``map_labels``, the static beams that are not a permanent part of
+    the world orange (transient); with ``truth`` (and ``map_truth``), a second panel shows the
+    true labels. Cropped to what the scans see (:func:`extent`) and sized by it (see the module
+    doc). Written atomically as PNG."""
     import matplotlib.pyplot as plt
 
     fig, _, _ = label_figure(log, labels, truth=truth, title=title, scans=scans, px_per_m=px_per_m, max_px=max_px,
-                             map_labels=map_labels, map_truth=map_truth)
+                             map_labels=map_labels, map_truth=map_truth, poses=poses)
     path = Path(path)
     with atomic_path(path, suffix=".png") as tmp:
         fig.savefig(tmp, dpi=DPI, format="png")

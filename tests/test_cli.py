@@ -93,7 +93,9 @@ def test_one_bad_log_among_several_still_writes_the_others(tmp_path, scene):
 def test_demo(tmp_path):
     result = runner.invoke(app, ["demo", "-o", str(tmp_path / "demo")])
     assert result.exit_code == 0, result.output
-    assert "truly dynamic" in result.output
+    assert "truly dynamic" in result.stdout
+    for phase in ("generating", "classifying", "map labels", "drawing"):  # never silent, on stderr
+        assert f"demo: {phase}" in result.stderr, result.stderr
     png = tmp_path / "demo" / "demo.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     f = read_labels(tmp_path / "demo" / "demo.labels.npz")

@@ -136,6 +136,21 @@ def test_classify_progress_names_phases_and_counts_scans_to_the_total(tmp_path):
     assert "long.log: 150 scans" in res.output
 
 
+def test_progress_goes_to_stderr_as_plain_lines_when_not_a_terminal(tmp_path, room):
+    """Piped (no terminal): one plain progress line per phase on standard error, no bar; the
+    result line on standard output only."""
+    res = runner.invoke(app, ["classify", str(room[0]), "-o", str(tmp_path / "r.npz"), "--window", "5"],
+                        env={"TERM": "dumb", "FORCE_COLOR": None, "TTY_COMPATIBLE": None})
+    assert res.exit_code == 0, res.output
+    err = res.stderr.splitlines()
+    for phase in ("reading", "compiling", "classifying 0/40 scans", "map labels", "writing"):
+        assert any(line.startswith(f"room.log: {phase}") for line in err), (phase, err)
+    assert all(line.startswith("room.log: ") for line in err), err
+    assert "━" not in res.stderr and "\x1b" not in res.stderr  # no bar, no escape codes
+    assert "room.log: 40 scans" in res.stdout and "room.log: 40 scans" not in res.stderr
+    assert not any(line.startswith("room.log: reading") for line in res.stdout.splitlines())
+
+
 def test_map_progress_names_its_phases(tmp_path, room):
     cfg = tmp_path / "w.json"
     cfg.write_text(json.dumps({"window": 5}))
@@ -185,6 +200,38 @@ def test_picture_scale_zoom_and_legend_outside_the_data():
         assert zoom > scale
     finally:
         plt.close(fig)
+
+
+def test_pictures_are_cropped_to_what_the_scans_see_and_drawn_in_the_labels_frame(tmp_path, room):
+    """A few sparse far returns do not set a picture's bounds; a picture is drawn in the poses it
+    is given (the labels file's: the frame the classifier used), and classify writes them."""
+    import dataclasses
+
+    import matplotlib.pyplot as plt
+
+    from dynslam_jax import classify_log, read_labels, read_log
+    from dynslam_jax.viz import extent, label_figure
+
+    path, log, truth = room
+    far = log.valid.copy()
+    ranges = log.ranges_m.copy()
+    ranges[::7, 3], far[::7, 3] = 39.0, True  # one beam in 7 scans reaches 39 m (0.1 % of the returns)
+    sparse = dataclasses.replace(log, ranges_m=ranges, valid=far)
+    x0, x1, y0, y1 = extent(sparse, slice(None))
+    whole = extent(sparse, slice(None), crop=0.0)
+    assert max(x1 - x0, y1 - y0) < 20 and max(whole[1] - whole[0], whole[3] - whole[2]) > 35
+    shifted = log.laser_poses + np.array([100.0, -50.0, 0.0])
+    fig, axes, _ = label_figure(log, truth, poses=shifted)
+    try:
+        (a0, a1), (b0, b1) = axes[0].get_xlim(), axes[0].get_ylim()
+        assert a0 > 95 and b1 < -40  # the shifted frame, not the log's
+    finally:
+        plt.close(fig)
+    out = tmp_path / "r.npz"
+    assert runner.invoke(app, ["classify", str(path), "-o", str(out), "-q", "--window", "5"]).exit_code == 0
+    res = classify_log(read_log(path), Params(window=5))
+    np.testing.assert_allclose(read_labels(out).poses, res.poses, rtol=0, atol=1e-12)  # the map poses
+    assert res.poses.shape == (log.n_scans, 3) and np.isfinite(res.poses).all()
 
 
 def test_classify_plot_and_show(tmp_path, room):

@@ -3,8 +3,9 @@
 ``.npz`` with ``labels`` int8 (n_scans, n_beams): 0 static, 1 dynamic (moving within its window),
 -1 no return; ``map_labels`` int8 (n_scans, n_beams), where the run made them: 0 permanent, 1 not a
 permanent part of the world, -1 no return; ``stamps`` float64 (n_scans,); ``params`` a JSON string
-of the parameters used. A file without ``map_labels`` (written with map labels off, or by an older
-version) reads with ``map_labels`` None.
+of the parameters used; ``poses`` float64 (n_scans, 3), where the run wrote them: the laser poses
+(x m, y m, theta rad) of the frame the labels were found in (pictures and maps line up in it).
+A file without ``map_labels`` or ``poses`` (map labels off, an older version) reads with None.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ class LabelsFile(NamedTuple):
     stamps: np.ndarray  # (n_scans,) float64
     params: dict  # the parameters used
     map_labels: np.ndarray | None = None  # (n_scans, n_beams) int8, or None where the file has none
+    poses: np.ndarray | None = None  # (n_scans, 3) float64 laser poses of the labels' frame, or None
 
 
 def _check_labels(labels: np.ndarray, name: str) -> None:
@@ -40,8 +42,8 @@ def _check_labels(labels: np.ndarray, name: str) -> None:
 
 
 def write_labels(path: str | Path, labels: np.ndarray, stamps: np.ndarray, params_json: str,
-                 map_labels: np.ndarray | None = None) -> None:
-    """Write the labels file atomically (with ``map_labels`` where given)."""
+                 map_labels: np.ndarray | None = None, poses: np.ndarray | None = None) -> None:
+    """Write the labels file atomically (with ``map_labels`` and ``poses`` where given)."""
     labels = np.asarray(labels)
     _check_labels(labels, "labels")
     extra = {}
@@ -51,6 +53,11 @@ def write_labels(path: str | Path, labels: np.ndarray, stamps: np.ndarray, param
         if map_labels.shape != labels.shape:
             raise ValueError(f"map_labels {map_labels.shape} and labels {labels.shape} must have one shape")
         extra["map_labels"] = map_labels
+    if poses is not None:
+        poses = np.asarray(poses, np.float64)
+        if poses.shape != (labels.shape[0], 3) or not np.isfinite(poses).all():
+            raise ValueError(f"poses must be finite (n_scans, 3) = ({labels.shape[0]}, 3), got {poses.shape}")
+        extra["poses"] = poses
     with atomic_path(path, suffix=".npz") as tmp:
         np.savez_compressed(
             tmp,
@@ -82,6 +89,7 @@ def read_labels(path: str | Path) -> LabelsFile:
                 raise InputError(f"{path}: not a labels file (no {', '.join(missing)}); {expected}")
             labels, stamps, params = data["labels"], data["stamps"], data["params"]
             map_labels = data["map_labels"] if "map_labels" in data.files else None
+            poses = data["poses"] if "poses" in data.files else None
     except InputError:
         raise
     except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error, KeyError,
@@ -111,6 +119,9 @@ def read_labels(path: str | Path) -> LabelsFile:
         if not np.isin(map_labels, (STATIC, DYNAMIC, NO_RETURN)).all():
             bad = map_labels[~np.isin(map_labels, (STATIC, DYNAMIC, NO_RETURN))][0]
             raise InputError(f"{path}: a map label is {int(bad)}; expected 0 permanent, 1 not permanent or -1 no return")
+    if poses is not None and (poses.shape != (labels.shape[0], 3) or poses.dtype.kind != "f"
+                              or not np.isfinite(poses).all()):
+        raise InputError(f"{path}: poses must be finite floats ({labels.shape[0]}, 3); found {poses.dtype} {poses.shape}")
     if stamps.dtype.kind not in "fiu" or not np.all(np.isfinite(stamps)):
         raise InputError(f"{path}: stamps must be finite numbers")
     try:
@@ -119,4 +130,5 @@ def read_labels(path: str | Path) -> LabelsFile:
         raise InputError(f"{path}: params is not valid JSON; {expected}") from None
     if not isinstance(meta, dict):
         raise InputError(f"{path}: params must be a JSON object of parameter names and values")
-    return LabelsFile(labels, stamps.astype(np.float64), meta, map_labels)
+    return LabelsFile(labels, stamps.astype(np.float64), meta, map_labels,
+                      None if poses is None else poses.astype(np.float64))

@@ -101,11 +101,12 @@ def _save(fig, path: str | Path, dpi: int) -> None:
 
 
 def write_labels_png(path: str | Path, log: LaserLog, result: MapResult, *, title: str = "") -> None:
-    """The grid with every beam endpoint drawn at the estimated poses: static blue, dynamic
-    red (grey when the log was mapped without labels), and the estimated laser path. Sized by
+    """The grid with every beam endpoint drawn at the estimated poses in the colours of
+    :mod:`dynslam_jax.viz`: the beams mapped (label 0) grey, the ones left out (label 1) red, every
+    return darker grey when the log was mapped without labels, and the laser path blue. Sized by
     the grid's extent like :func:`dynslam_jax.viz.plot_labels` (>= 40 px per metre, <= 6000 px
     a side), the legend above the map."""
-    from ..viz import DPI, dot_px, legend_above, points_px, sized_axes
+    from ..viz import DPI, DYNAMIC_COLOUR, PATH_COLOUR, STATIC_COLOUR, dot_px, legend_above, points_px, sized_axes
 
     poses = result.odometry.poses
     ang = poses[:, 2:3] + log.beam_angles_rad[None, :]
@@ -121,11 +122,11 @@ def write_labels_png(path: str | Path, log: LaserLog, result: MapResult, *, titl
         sel = log.valid
         ax.scatter(ends[sel][:, 0], ends[sel][:, 1], s=small, c="0.4", linewidths=0, label=f"return, not labelled ({sel.sum()})")
     else:
-        for value, colour, name, size in ((0, "#1f77b4", "static", small), (1, "#d62728", "dynamic", 2.2**2 * small)):
+        for value, colour, name, size in ((0, STATIC_COLOUR, "mapped", small), (1, DYNAMIC_COLOUR, "left out", 2.2**2 * small)):
             sel = (result.labels == value) & log.valid
             ax.scatter(ends[sel][:, 0], ends[sel][:, 1], s=size, c=colour, linewidths=0, label=f"{name} ({sel.sum()})",
                        zorder=2 + value)
-    ax.plot(poses[:, 0], poses[:, 1], "-", c="#2ca02c", lw=1, label="laser path", zorder=4)
+    ax.plot(poses[:, 0], poses[:, 1], "-", c=PATH_COLOUR, lw=1, label="laser path", zorder=4)
     ax.set_xlim(x0, x0 + w * res)
     ax.set_ylim(y0, y0 + h * res)
     legend_above(ax, title=title or f"{result.backend}, {'static beams' if result.filtered else 'every beam'}")
