@@ -1149,7 +1149,8 @@ def stream_command(
         typer.echo(f"{log_path.name}: {log.n_scans} scans x {log.n_beams} beams {pace}; window {params.window} "
                    f"{params.window_placement}: each scan is labelled {stream.latency_scans} scans after it arrives "
                    f"(compiled in {compile_s:.1f} s)")
-        stats = replay(log, stream, outputs, rate=rate, mapper=mapper, map_every=map_every, stop=_check_interrupted)
+        stats = replay(log, stream, outputs, rate=rate, mapper=mapper, map_every=map_every, stop=_check_interrupted,
+                       progress=_stream_ticker(log_path.name))
         ok = True
     except DynslamError as err:
         _fail(str(err))
@@ -1168,6 +1169,23 @@ def stream_command(
     judged = "" if rate > 0 else " at the recorded rate"
     typer.echo(f"kept up with the laser ({laser_hz:.1f} scans/s{judged}): {'yes' if stats.kept_up() else 'no'} "
                f"(at most {behind * 1e3:.0f} ms behind; a scan every {stats.period_s * 1e3:.0f} ms)")
+
+
+def _stream_ticker(name: str, every_s: float = _Phases.EVERY_S):
+    """``replay``'s progress callback: a line on standard error every ``every_s`` seconds and at
+    the end -- scans labelled, their rate, the latest latency from arrival to labels."""
+    state = {"t0": time.monotonic(), "last": 0.0}
+
+    def tick(done: int, total: int, latency_s: float) -> None:
+        now = time.monotonic()
+        if now - state["last"] < every_s and done < total:
+            return
+        state["last"] = now
+        rate = done / max(now - state["t0"], 1e-9)
+        typer.echo(f"{name}: {done}/{total} scans labelled, {rate:.1f} scans/s, latency {latency_s * 1e3:.0f} ms",
+                   err=True)
+
+    return tick
 
 
 @app.command("eval-traj")

@@ -264,6 +264,10 @@ def test_stream_command_writes_the_labels_the_map_and_the_latency(scene, tmp_pat
     assert res.exit_code == 0, res.output
     assert "p99" in res.output and "kept up with the laser" in res.output
     assert "each scan is labelled 3 scans after it arrives" in res.output  # t - t // 2 for t = 5
+    # progress as it goes, on standard error: the last line counts every scan
+    ticks = [line for line in res.stderr.splitlines() if " scans labelled, " in line]
+    assert ticks and ticks[-1].startswith(f"scene.log: {log.n_scans}/{log.n_scans} scans labelled")
+    assert "latency" in ticks[-1] and " scans labelled" not in res.stdout
     topics, meta = _read_mcap(out)
     params = Params(**FAST)
     assert json.loads(meta["dynslam"]["params"])["solver"] == "threshold"

@@ -59,12 +59,14 @@ def lateness(step_s: np.ndarray, interval_s: np.ndarray) -> np.ndarray:
 
 def replay(log: LaserLog, stream: Stream, outputs: Sequence = (), *, rate: float = 1.0,
            mapper: OnlineMapper | None = None, map_every: int = 10, stop: Callable[[], None] | None = None,
+           progress: Callable[[int, int, float], None] | None = None,
            clock: Callable[[], float] = time.perf_counter, sleep: Callable[[float], None] = time.sleep
            ) -> ReplayStats:
     """Push the scans of ``log`` into ``stream`` at ``rate`` times the recorded rate (0: as
     fast as possible), send every labelled scan to ``outputs``, then flush.
 
-    ``stop()`` is called between scans (it may raise, e.g. on Ctrl-C). ``clock`` and ``sleep``
+    ``stop()`` is called between scans (it may raise, e.g. on Ctrl-C); ``progress(labelled,
+    n_scans, latency_s)`` after each labelled scan, with its latency from arrival to labels. ``clock`` and ``sleep``
     are the time source (tests pass a fake one).
     """
     n = log.n_scans
@@ -85,6 +87,8 @@ def replay(log: LaserLog, stream: Stream, outputs: Sequence = (), *, rate: float
             if mapper is not None and counts[2] % map_every == 0:
                 send_grid(s.stamp)
             latency_s[s.index] = clock() - arrival[s.index]
+            if progress is not None:
+                progress(counts[2], n, float(latency_s[s.index]))
 
     def send_grid(stamp: float) -> None:
         g = mapper.grid.grid()
