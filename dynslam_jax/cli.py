@@ -1314,6 +1314,20 @@ def list_params(
 # ------------------------------------------------------------------------------ show
 
 
+def _around(text: str) -> tuple[float, float, float, float]:
+    """``--around X,Y[,R]`` as picture bounds (x0, x1, y0, y1) in metres."""
+    import math
+
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        vals = []
+    if len(vals) not in (2, 3) or not all(math.isfinite(v) for v in vals) or (len(vals) == 3 and vals[2] <= 0):
+        _fail(f"--around {text!r}: expected X,Y or X,Y,R in metres (R > 0), e.g. -2,-2,3")
+    x, y, r = (*vals, 5.0) if len(vals) == 2 else vals
+    return x - r, x + r, y - r, y + r
+
+
 @app.command("show")
 def show(
     labels: Path = typer.Argument(..., metavar="LABELS.npz", help="Labels from dynslam classify.", show_default=False),
@@ -1325,6 +1339,9 @@ def show(
     truth: Optional[Path] = typer.Option(None, "--truth", show_default=False,
                                          help="True labels .npz (from dynslam simulate): a second panel."),
     px_per_m: float = typer.Option(40.0, "--px-per-m", help="Least scale of the picture, pixels per metre."),
+    around: str = typer.Option("", "--around", metavar="X,Y[,R]", show_default=False,
+                               help="Only the square of half-side R metres (default 5) around the point X, Y "
+                                    "(metres, the labels' frame)."),
 ) -> None:
     """Draw labels on their log: static (permanent) returns grey, dynamic red, transient orange
     (map labels: not moving, but not a permanent part of the world), the laser path blue.
@@ -1337,6 +1354,8 @@ def show(
       dynslam show robotdata1.labels.npz robotdata1.log -o r1.png
 
       dynslam show robotdata1.labels.npz robotdata1.log -o r1-zoom.png --scans 389:419
+
+      dynslam show robotdata1.labels.npz robotdata1.log -o r1-door.png --around -2,-2,3
 
       dynslam show sim/crowd-seed11.labels.npz sim/crowd-seed11.log --truth sim/crowd-seed11.truth.npz -o crowd.png
     """
@@ -1367,7 +1386,8 @@ def show(
                 raise InputError(f"{truth}: true labels have shape {tru.shape}, the labels {lab.labels.shape}; expected the same")
         sel = parse_scans(scans, log.n_scans) if scans else None
         plot_labels(log, lab.labels, output, truth=tru, title=log_path.name, scans=sel, px_per_m=px_per_m,
-                    map_labels=lab.map_labels, map_truth=tru_map, poses=lab.poses)  # the labels' own frame
+                    map_labels=lab.map_labels, map_truth=tru_map, poses=lab.poses,  # the labels' own frame
+                    bounds=_around(around) if around else None)
     except DynslamError as err:
         _fail(str(err))
     picked = range(log.n_scans)[sel or slice(None)]

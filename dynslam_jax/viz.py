@@ -165,14 +165,16 @@ def label_figure(
     map_labels: np.ndarray | None = None,
     map_truth: np.ndarray | None = None,
     poses: np.ndarray | None = None,
+    bounds: tuple[float, float, float, float] | None = None,
 ):
     """The figure :func:`plot_labels` saves: returns (fig, axes, scale in pixels per metre).
     ``poses`` (n_scans, 3): the laser poses to draw in (the classifier's, e.g.
-    ``Classification.poses``); None: the log's own."""
+    ``Classification.poses``); None: the log's own. ``bounds`` (x0, x1, y0, y1) metres: the
+    ground shown (None: :func:`extent` of the scans)."""
     scans = scans or slice(None)
     if poses is not None:
         log = dataclasses.replace(log, laser_poses=np.asarray(poses, np.float64))
-    x0, x1, y0, y1 = extent(log, scans)
+    x0, x1, y0, y1 = extent(log, scans) if bounds is None else bounds
     panels = [("classified", labels, map_labels)] + (
         [("truth", truth, map_truth if map_labels is not None else None)] if truth is not None else [])
     longest = max(x1 - x0, y1 - y0)
@@ -205,6 +207,7 @@ def plot_labels(
     map_labels: np.ndarray | None = None,
     map_truth: np.ndarray | None = None,
     poses: np.ndarray | None = None,
+    bounds: tuple[float, float, float, float] | None = None,
 ) -> Path:
     """Draw the beam endpoints of ``scans`` in the frame of ``poses`` (the classifier's laser
     poses, e.g. ``Classification.poses``; None: the log's odometry): static grey, dynamic red,
@@ -215,7 +218,7 @@ def plot_labels(
     import matplotlib.pyplot as plt
 
     fig, _, _ = label_figure(log, labels, truth=truth, title=title, scans=scans, px_per_m=px_per_m, max_px=max_px,
-                             map_labels=map_labels, map_truth=map_truth, poses=poses)
+                             map_labels=map_labels, map_truth=map_truth, poses=poses, bounds=bounds)
     path = Path(path)
     with atomic_path(path, suffix=".png") as tmp:
         fig.savefig(tmp, dpi=DPI, format="png")

@@ -248,6 +248,26 @@ def test_classify_plot_and_show(tmp_path, room):
     res = runner.invoke(app, ["show", str(out), str(path), "-o", str(zoom), "--scans", "5:9"])
     assert res.exit_code == 0, res.output
     assert "scans 5-8" in res.output
+    import dynslam_jax.viz as viz
+    from dynslam_jax.viz import label_figure
+
+    seen = {}
+    real_plot = viz.plot_labels
+    viz.plot_labels = lambda *a, **kw: seen.update(kw) or real_plot(*a, **kw)
+    try:  # --around X,Y,R: the square of half-side R around (X, Y)
+        res = runner.invoke(app, ["show", str(out), str(path), "-o", str(tmp_path / "near.png"), "--around", "5,0,2"])
+    finally:
+        viz.plot_labels = real_plot
+    assert res.exit_code == 0, res.output
+    assert seen["bounds"] == (3.0, 7.0, -2.0, 2.0) and seen["poses"] is not None
+
+    fig, axes, _ = label_figure(log, truth, bounds=(3.0, 7.0, -2.0, 2.0))
+    assert axes[0].get_xlim() == (3.0, 7.0) and axes[0].get_ylim() == (-2.0, 2.0)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    res = runner.invoke(app, ["show", str(out), str(path), "-o", str(tmp_path / "x.png"), "--around", "5,0,-1"])
+    assert res.exit_code == 1 and "--around '5,0,-1': expected X,Y or X,Y,R" in res.output
     second = tmp_path / "second.log"
     second.write_bytes(path.read_bytes())
     truth_npz = tmp_path / "truth.npz"
