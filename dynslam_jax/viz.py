@@ -18,7 +18,7 @@ from .io.atomic import atomic_path
 from .log import LaserLog
 
 __all__ = ["plot_labels", "draw_labels", "classes", "label_figure", "sized_axes", "legend_above", "parse_scans", "dot_px",
-           "extent", "PX_PER_M", "MAX_PX", "CROP_SHARE"]
+           "extent", "scale_bar", "scale_bar_m", "PX_PER_M", "MAX_PX", "CROP_SHARE"]
 
 #: one colour scheme for every picture (``--plot``, ``show``, ``demo``, ``map``'s map_labels.png)
 STATIC_COLOUR, DYNAMIC_COLOUR, TRANSIENT_COLOUR, PATH_COLOUR = "0.55", "#d62728", "#ff7f0e", "b"
@@ -122,6 +122,23 @@ def extent(log: LaserLog, scans: slice, *, crop: float = CROP_SHARE) -> tuple[fl
     return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
 
 
+def scale_bar_m(width_m: float) -> float:
+    """A round length (1, 2 or 5 times a power of ten metres) near a fifth of ``width_m``."""
+    target = max(width_m / 5.0, 1e-3)
+    power = 10.0 ** math.floor(math.log10(target))
+    return max((m * power for m in (1.0, 2.0, 5.0) if m * power <= target), default=power)
+
+
+def scale_bar(ax, width_m: float) -> None:
+    """A scale bar of :func:`scale_bar_m` metres in the axes' lower right corner."""
+    from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
+
+    length = scale_bar_m(width_m)
+    label = f"{length:g} m" if length >= 1 else f"{length * 100:g} cm"
+    ax.add_artist(AnchoredSizeBar(ax.transData, length, label, "lower right", pad=0.4, borderpad=0.5,
+                                  sep=3, frameon=False, size_vertical=0, color="k", fontproperties={"size": 8}))
+
+
 def sized_axes(width_m: float, height_m: float, *, panels: int = 1, px_per_m: float = PX_PER_M,
                max_px: int = MAX_PX, legend_rows: int = 1):
     """A figure of ``panels`` axes side by side, each showing ``width_m`` x ``height_m`` metres at
@@ -187,6 +204,7 @@ def label_figure(
         ax.set_xlim(x0, x1)
         ax.set_ylim(y0, y1)
         legend_above(ax, title=name, ncol=ncol)
+        scale_bar(ax, x1 - x0)
     picked = range(log.n_scans)[scans]
     what = f"scans {picked.start}-{picked.stop - 1} of {log.n_scans}"
     height = fig.get_figheight() * DPI

@@ -220,11 +220,18 @@ def test_pictures_are_cropped_to_what_the_scans_see_and_drawn_in_the_labels_fram
     x0, x1, y0, y1 = extent(sparse, slice(None))
     whole = extent(sparse, slice(None), crop=0.0)
     assert max(x1 - x0, y1 - y0) < 20 and max(whole[1] - whole[0], whole[3] - whole[2]) > 35
+    from matplotlib.offsetbox import AnchoredOffsetbox
+
+    from dynslam_jax.viz import scale_bar_m
+
+    assert [scale_bar_m(w) for w in (0.3, 4.0, 16.0, 41.0, 180.0)] == [0.05, 0.5, 2.0, 5.0, 20.0]
     shifted = log.laser_poses + np.array([100.0, -50.0, 0.0])
     fig, axes, _ = label_figure(log, truth, poses=shifted)
     try:
         (a0, a1), (b0, b1) = axes[0].get_xlim(), axes[0].get_ylim()
         assert a0 > 95 and b1 < -40  # the shifted frame, not the log's
+        bars = [c for c in axes[0].artists if isinstance(c, AnchoredOffsetbox)]
+        assert len(bars) == 1  # a scale bar
     finally:
         plt.close(fig)
     out = tmp_path / "r.npz"
