@@ -189,3 +189,21 @@ def test_labels_reader_on_mutated_files(work):
         assert f.stamps.shape == f.labels.shape[:1] and all(math.isfinite(t) for t in f.stamps)
 
     check()
+
+
+def test_labels_file_whose_member_claims_encryption_is_one_line(work):
+    """Found by the fuzzer: a flag bit that marks a member encrypted made zipfile raise a bare
+    RuntimeError out of read_labels."""
+    good = work / "good.labels.npz"
+    write_labels(good, np.zeros((3, 4), np.int8), np.arange(3.0), "{}")
+    data = bytearray(good.read_bytes())
+    for sig, offset in ((b"PK\x03\x04", 6), (b"PK\x01\x02", 8)):  # local header, central directory
+        at = data.find(sig)
+        while at >= 0:
+            data[at + offset] |= 0x01  # general purpose flag bit 0: encrypted
+            at = data.find(sig, at + 4)
+    bad = work / "encrypted.labels.npz"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(DynslamError, match="not a labels file") as info:
+        read_labels(bad)
+    assert "\n" not in str(info.value) and str(bad) in str(info.value)

@@ -93,7 +93,9 @@ def read_labels(path: str | Path) -> LabelsFile:
     except InputError:
         raise
     except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error, KeyError,
-            NotImplementedError) as err:  # NotImplementedError: zipfile on a damaged version field
+            NotImplementedError, RuntimeError) as err:
+        # NotImplementedError: zipfile on a damaged version field; RuntimeError: on a flag bit
+        # that says the member is encrypted
         # np.load takes anything that is not a zip or .npy for a pickle and refuses it
         if path.is_dir():
             brief = "a directory"
