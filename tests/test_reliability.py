@@ -688,18 +688,19 @@ def test_ctrl_c_leaves_no_partial_output_and_a_rerun_completes(tmp_path):
     write_text_log(sc.log, log)
     out = tmp_path / "long.labels.npz"
     cmd = [sys.executable, "-c", _LAUNCH, "classify", str(log), "-o", str(out)]
-    # TTY_COMPATIBLE makes rich draw its progress bar into the pipe: the count "/2000" shows
-    # that the log was read and classification has begun.
+    # TTY_COMPATIBLE makes rich draw its progress bar (on standard error) into the pipe: the
+    # count "/2000" shows that the log was read and classification has begun.
     env = dict(os.environ, PYTHONPATH=str(ROOT), TTY_COMPATIBLE="1", COLUMNS="100")
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
-    os.set_blocking(proc.stdout.fileno(), False)
+    os.set_blocking(proc.stderr.fileno(), False)
     seen, t0 = b"", time.monotonic()
     while proc.poll() is None and b"/2000" not in seen and time.monotonic() - t0 < 120:
-        seen += proc.stdout.read() or b""
+        seen += proc.stderr.read() or b""
         time.sleep(0.02)
     assert proc.poll() is None, "the run ended before it could be interrupted"
     proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
+    _, rest = proc.communicate(timeout=120)
+    err = seen + rest
     assert proc.returncode == 130, (seen[-300:], err.decode())
     assert b"Traceback" not in err and b"interrupted" in err
     assert _files(tmp_path) == {"long.log"}  # no output, no temporary

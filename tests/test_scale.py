@@ -172,7 +172,7 @@ _TWO_DEVICES = textwrap.dedent("""
     params = Params(window=5, chunk_windows=12)  # 40 windows: chunks of 12 (a multiple of 2), last padded
     res = classify_log(log, params)
     sweep = classify_log_sweep(log, params, grid_numeric(params, parse_grid(["delta0_m=0.03:0.2:3"], params)))
-    np.savez(sys.argv[1], labels=res.labels, energy=res.energy, sweep=sweep.labels)
+    np.savez(sys.argv[1], labels=res.labels, energy=res.energy, sweep=sweep.labels, maps=res.map_labels)
 """)
 
 
@@ -187,6 +187,7 @@ def test_two_devices_give_the_labels_of_one(scene, tmp_path):
     params = Params(window=5, chunk_windows=12)
     one = classify_log(scene.log, params)
     np.testing.assert_array_equal(two["labels"], one.labels)
+    np.testing.assert_array_equal(two["maps"], one.map_labels)  # the map pass, split across the devices too
     # energies: the same up to float32 rounding (each device vectorises its half-batch its own way)
     np.testing.assert_allclose(two["energy"], one.energy, rtol=1e-5, atol=1e-6)
     sweep = classify_log_sweep(scene.log, params, grid_numeric(params, parse_grid(["delta0_m=0.03:0.2:3"], params)))
