@@ -186,7 +186,6 @@ class _Phases:
 
         console = Console(stderr=True)  # this command's terminal, not one rich saw earlier in the process
         self.plain = not quiet and not console.is_terminal
-        self.quiet = quiet
         self.bar = Progress(
             TextColumn("{task.fields[name]}"), TextColumn("[bold]{task.fields[phase]:<17}"), BarColumn(),
             TextColumn("{task.fields[count]}"), Elapsed(), disable=quiet or self.plain, transient=False,
@@ -202,8 +201,7 @@ class _Phases:
         self.bar.__exit__(*exc)
 
     def _line(self, task: int) -> None:
-        t = self.bar.tasks[[x.id for x in self.bar.tasks].index(task)]
-        f = t.fields
+        f = next(t for t in self.bar.tasks if t.id == task).fields
         elapsed = time.monotonic() - f["t0"]
         typer.echo(f"{f['name']}: {f['phase']}" + (f" {f['count']}" if f["count"] else "") + f" ({elapsed:.0f} s)",
                    err=True)

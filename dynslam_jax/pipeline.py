@@ -152,17 +152,29 @@ def map_options(params: Params) -> dict:
                 search_beams=params.search_beams)
 
 
-def map_pass(log: LaserLog, labels: np.ndarray, params: Params, *, mesh=None, chunk: int | None = None,
-             seed: int = 0, progress: Callable[[int, int], None] | None = None, with_poses: bool = False):
-    """(n_scans, n_beams) int8 map labels of ``log`` (its poses the classifier's, e.g.
-    ``prepare_log``'s) given its window ``labels``: map poses and long-horizon companions
-    (:mod:`dynslam_jax.horizon`), then :func:`classify_map_windows` in chunks. With
-    ``with_poses``: (map labels, the map poses (n_scans, 3))."""
-    from .horizon import with_poses as _with_poses
-    from .horizon import long_companions, map_poses
+class MapFrame(NamedTuple):
+    """What the map pass compares a log's scans in (:func:`map_frame`): no numeric parameter
+    changes it, so a sweep computes it once per log."""
 
-    mlog = _with_poses(log, map_poses(log, params).poses)
-    comp = long_companions(mlog, mlog.laser_poses, params)
+    log: LaserLog  # the log on the map poses (laser poses that agree across revisits)
+    companions: np.ndarray  # (n_scans, map_companions) int64 keyframe scans of each scan, -1 padding
+
+
+def map_frame(log: LaserLog, params: Params) -> MapFrame:
+    """The map poses and long-horizon companions of ``log`` (its poses the classifier's, e.g.
+    ``prepare_log``'s; :mod:`dynslam_jax.horizon`)."""
+    from .horizon import long_companions, map_poses, with_poses
+
+    mlog = with_poses(log, map_poses(log, params).poses)
+    return MapFrame(mlog, long_companions(mlog, mlog.laser_poses, params))
+
+
+def map_pass(log: LaserLog, labels: np.ndarray, params: Params, *, mesh=None, chunk: int | None = None,
+             seed: int = 0, progress: Callable[[int, int], None] | None = None, frame: MapFrame | None = None):
+    """(n_scans, n_beams) int8 map labels of ``log`` (its poses the classifier's, e.g.
+    ``prepare_log``'s) given its window ``labels``: in ``frame`` (default :func:`map_frame` of
+    ``log``), :func:`classify_map_windows` in chunks."""
+    mlog, comp = frame or map_frame(log, params)
     turn = turn_per_scan(log.laser_poses)
     ref = np.arange(log.n_scans)
     chunk = chunk or _chunk_size(len(ref), chunk_for(log.n_beams, params, devices=_mesh_size(mesh)), _mesh_size(mesh))
@@ -175,7 +187,7 @@ def map_pass(log: LaserLog, labels: np.ndarray, params: Params, *, mesh=None, ch
         return classify_map_windows(_place(batch, mesh), angles, reach, num, _place(keys, mesh), **opts)[:1]
 
     (out,) = _run_chunks(len(ref), chunk, seed + 1, run, progress)
-    return (out, np.asarray(mlog.laser_poses)) if with_poses else out
+    return out
 
 
 _SOLVE = ("solver", "max_iter", "init", "unmatched", "static_group", "nonempty", "smooth_span", "evidence",
@@ -450,8 +462,9 @@ def classify_log(
         return Classification(*out, params, None, np.asarray(log.laser_poses))
     if phase is not None:
         phase("map labels")
-    maps, poses = map_pass(log, out[0], params, mesh=mesh, chunk=chunk, seed=seed, progress=progress, with_poses=True)
-    return Classification(*out, params, maps, poses)
+    frame = map_frame(log, params)
+    maps = map_pass(log, out[0], params, mesh=mesh, chunk=chunk, seed=seed, progress=progress, frame=frame)
+    return Classification(*out, params, maps, np.asarray(frame.log.laser_poses))
 
 
 class WindowEvidence(NamedTuple):

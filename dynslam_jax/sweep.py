@@ -9,8 +9,8 @@ Each grid point is summarised over all the logs together: the share of returns l
 dynamic and the mean per-window energy; with true labels (the simulator's ``.truth.npz``)
 also SA, DA, AA, precision and F1 (:func:`dynslam_jax.metrics.score`, beams of all logs pooled).
 With map labels on, each grid point's map labels too (:func:`dynslam_jax.pipeline.map_pass` from
-that point's labels and values, one pass per point: the map energy's numbers are arguments of its
-compiled program too): the share of returns not permanent and, against the map truth, map_sa,
+that point's labels and values, one pass per point in the log's one :func:`~dynslam_jax.pipeline.map_frame`:
+the map energy's numbers are arguments of its compiled program too): the share of returns not permanent and, against the map truth, map_sa,
 map_da, map_aa.
 """
 
@@ -133,7 +133,7 @@ def sweep_logs(
     ``truths[i]`` is the (n_scans, n_beams) true labels of ``logs[i]`` or None, ``map_truths[i]``
     its map truth or None. Scores are computed only if every log has them.
     """
-    from .pipeline import classify_log_sweep, map_pass
+    from .pipeline import classify_log_sweep, map_frame, map_pass
     from .poses import prepare_log
 
     if len(truths) != len(logs):
@@ -173,9 +173,10 @@ def sweep_logs(
                 pred[g].append(res.labels[g].ravel())
         if params.map_labels:
             prepared = prepare_log(log, params)
+            frame = map_frame(prepared, params)  # the same for every grid point (no numeric parameter in it)
             for g in range(n_grid):
                 point = params.replace(**{name: float(pts[g, k]) for k, name in enumerate(grid.names)})
-                maps = map_pass(prepared, res.labels[g], point, progress=report)
+                maps = map_pass(prepared, res.labels[g], point, progress=report, frame=frame)
                 done += log.n_scans
                 transient[g] += int((maps == 1).sum())
                 if map_labelled:

@@ -31,7 +31,6 @@ Writes experiments/results/compare_map_labels.md and experiments/figures/compare
 from __future__ import annotations
 
 import argparse
-import itertools
 import math
 import sys
 import time
@@ -48,7 +47,7 @@ from dynslam_jax.poses import prepare_log
 from dynslam_jax.sim import SCENES, make_scene
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from compare_peers import dufomap_grid, fmt, headline  # noqa: E402
+from compare_peers import bar_figure, dufomap_grid, fmt, headline  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "experiments" / "results" / "compare_map_labels.md"
@@ -175,29 +174,10 @@ def main(argv=None) -> None:
 
 
 def figure(families, values: dict[str, list[float]], static) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    names = [n for n in values if not n.startswith("energy without")]
-    fig, ax = plt.subplots(figsize=(15, 6))
-    width = 0.8 / len(names)
-    x = np.arange(len(families))
-    cmap = plt.get_cmap("tab10")
-    for i, name in enumerate(names):
-        vals = [0.0 if math.isnan(v) else v for v in values[name]]
-        ax.bar(x - 0.4 + (i + 0.5) * width, vals, width, label=name, color=cmap(i))
-    ax.axhline(0.97, color="k", lw=0.8, ls="--")
-    ax.set_xticks(x, [f"{f} (SA)" if f in static else f for f in families], rotation=20, ha="right")
-    ax.set_ylabel("map-truth AA (SA where nothing is non-permanent)")
-    ax.set_ylim(0, 1.02)
-    ax.set_title("Map labels on held-back scenes, odometry poses")
-    ax.legend(fontsize=8, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.2), frameon=False)
-    fig.tight_layout()
-    FIGURE.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(FIGURE, dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    """Bars of the map-truth AA per family for every row but the single-term ablations."""
+    bar_figure(FIGURE, families, {n: v for n, v in values.items() if not n.startswith("energy without")}, static,
+               line=0.97, ylabel="map-truth AA (SA where nothing is non-permanent)",
+               title="Map labels on held-back scenes, odometry poses", cmap="tab10", ncol=3)
 
 
 if __name__ == "__main__":

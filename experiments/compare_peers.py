@@ -334,28 +334,36 @@ FIGURE_ROWS = ("dynslam-jax defaults", "threshold start alone", "best single thr
 
 def figure(families, values: dict[str, list[float]], static) -> None:
     """Bars of the headline score (AA; SA without movers) per family for the FIGURE_ROWS."""
+    bar_figure(FIGURE, families, {n.strip(): v for n, v in values.items() if n.strip().startswith(FIGURE_ROWS)},
+               static, line=0.95, ylabel="AA (SA for the families without movers)",
+               title="Per-beam accuracy on held-back scenes, odometry poses", cmap="tab20", ncol=4)
+
+
+def bar_figure(path: Path, families, values: dict[str, list[float]], static, *, line: float, ylabel: str, title: str,
+               cmap: str, ncol: int) -> None:
+    """One group of bars per family (a bar per row of ``values``; NaN drawn as 0), a dashed line
+    at ``line``, the legend below; the families in ``static`` marked (SA)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    names = [n for n in values if n.strip().startswith(FIGURE_ROWS)]
     fig, ax = plt.subplots(figsize=(15, 6))
-    width = 0.8 / len(names)
+    width = 0.8 / len(values)
     x = np.arange(len(families))
-    cmap = plt.get_cmap("tab20")
-    for i, name in enumerate(names):
-        vals = [0.0 if math.isnan(v) else v for v in values[name]]
-        ax.bar(x - 0.4 + (i + 0.5) * width, vals, width, label=name.strip(), color=cmap(i))
-    ax.axhline(0.95, color="k", lw=0.8, ls="--")
+    colours = plt.get_cmap(cmap)
+    for i, (name, row) in enumerate(values.items()):
+        vals = [0.0 if math.isnan(v) else v for v in row]
+        ax.bar(x - 0.4 + (i + 0.5) * width, vals, width, label=name, color=colours(i))
+    ax.axhline(line, color="k", lw=0.8, ls="--")
     ax.set_xticks(x, [f"{f} (SA)" if f in static else f for f in families], rotation=20, ha="right")
-    ax.set_ylabel("AA (SA for the families without movers)")
+    ax.set_ylabel(ylabel)
     ax.set_ylim(0, 1.02)
-    ax.set_title("Per-beam accuracy on held-back scenes, odometry poses")
-    ax.legend(fontsize=8, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.2), frameon=False)
+    ax.set_title(title)
+    ax.legend(fontsize=8, ncol=ncol, loc="upper center", bbox_to_anchor=(0.5, -0.2), frameon=False)
     fig.tight_layout()
-    FIGURE.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(FIGURE, dpi=110, bbox_inches="tight")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
 
 

@@ -200,11 +200,17 @@ def main(argv=None) -> None:
     text = "\n".join(lines)
     print(text)
     if not args.quick:
-        RESULTS.mkdir(parents=True, exist_ok=True)
-        (RESULTS / "defaults.json").write_text(json.dumps(
-            {n: round(float(getattr(tuned, n)), 6) for n in DEFAULT_TUNED}, indent=2, sort_keys=True) + "\n")
-        (RESULTS / "make_defaults.md").write_text(
-            "# make_defaults\n\n`PYTHONPATH=. python experiments/make_defaults.py`\n\n" + text + "\n")
+        write_tuned("defaults.json", "make_defaults", tuned, DEFAULT_TUNED, text)
+
+
+def write_tuned(json_name: str, script: str, tuned: Params, names, text: str) -> None:
+    """The shipped values ``names`` of ``tuned`` (6 decimals) to RESULTS/``json_name`` (what
+    tests/test_defaults.py checks ``Params()`` against) and the run's report ``text`` to
+    RESULTS/``script``.md, headed by the command that wrote it."""
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / json_name).write_text(json.dumps(
+        {n: round(float(getattr(tuned, n)), 6) for n in names}, indent=2, sort_keys=True) + "\n")
+    (RESULTS / f"{script}.md").write_text(f"# {script}\n\n`PYTHONPATH=. python experiments/{script}.py`\n\n{text}\n")
 
 
 if __name__ == "__main__":

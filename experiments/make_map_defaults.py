@@ -22,7 +22,7 @@ scores are ``experiments/compare_peers.py --map``'s.
 from __future__ import annotations
 
 import argparse
-import json
+import sys
 import time
 from pathlib import Path
 
@@ -32,8 +32,9 @@ from dynslam_jax import Params
 from dynslam_jax.metrics import score
 from dynslam_jax.tune import MAP_TUNED, TRAIN_SCENES, hard_map_labels, scene_windows, tune
 
-ROOT = Path(__file__).resolve().parent.parent
-RESULTS = ROOT / "experiments" / "results"
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from make_defaults import write_tuned  # noqa: E402
+
 FAMILIES = tuple(TRAIN_SCENES) + ("revisit", "revisit_static")
 TRAIN = (1, 2, 3)
 EVERY = 2
@@ -94,11 +95,7 @@ def main(argv=None) -> None:
     text = "\n".join(lines)
     print(text)
     if not args.quick:
-        RESULTS.mkdir(parents=True, exist_ok=True)
-        (RESULTS / "map_defaults.json").write_text(json.dumps(
-            {k: round(float(getattr(tuned, k)), 6) for k in MAP_TUNED}, indent=2, sort_keys=True) + "\n")
-        (RESULTS / "make_map_defaults.md").write_text(
-            "# make_map_defaults\n\n`PYTHONPATH=. python experiments/make_map_defaults.py`\n\n" + text + "\n")
+        write_tuned("map_defaults.json", "make_map_defaults", tuned, MAP_TUNED, text)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ from .carmen import read_carmen_log, write_carmen_log
 from .labels import LabelsFile, read_labels, write_labels
 from .mcap_read import open_mcap, read_mcap_log
 from .mcap_write import write_mcap_log
-from .rosbag import open_bag, read_bag_log
+from .rosbag import is_bag_directory, open_bag, read_bag_log
 from .text import read_text_log, write_text_log
 
 __all__ = [
@@ -64,13 +64,6 @@ WRITERS: dict[str, Callable[..., None]] = {
     ".clf": write_carmen_log,
     ".mcap": write_mcap_log,
 }
-
-
-def is_bag_directory(path: str | Path) -> bool:
-    """A ROS 2 bag as ``ros2 bag record`` writes it: a directory holding ``metadata.yaml`` and its
-    storage files (sqlite3 ``.db3`` or ``.mcap``). It is one log, read as a bag."""
-    path = Path(path)
-    return path.is_dir() and (path / "metadata.yaml").is_file()
 
 
 def log_suffix(path: str | Path) -> str:

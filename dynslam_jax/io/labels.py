@@ -68,6 +68,12 @@ def write_labels(path: str | Path, labels: np.ndarray, stamps: np.ndarray, param
         )
 
 
+def _check_values(path: Path, labels: np.ndarray, what: str, expected: str) -> None:
+    bad = labels[~np.isin(labels, (STATIC, DYNAMIC, NO_RETURN))]
+    if bad.size:
+        raise InputError(f"{path}: {what} is {int(bad[0])}; expected {expected}")
+
+
 def read_labels(path: str | Path) -> LabelsFile:
     """Read a labels file, checking the contract.
 
@@ -111,16 +117,12 @@ def read_labels(path: str | Path) -> LabelsFile:
             f"{path}: labels must be int8 (n_scans, n_beams) with stamps (n_scans,); found labels "
             f"{labels.dtype} {labels.shape}, stamps {stamps.shape}"
         )
-    if not np.isin(labels, (STATIC, DYNAMIC, NO_RETURN)).all():
-        bad = labels[~np.isin(labels, (STATIC, DYNAMIC, NO_RETURN))][0]
-        raise InputError(f"{path}: a label is {int(bad)}; expected 0 static, 1 dynamic or -1 no return")
+    _check_values(path, labels, "a label", "0 static, 1 dynamic or -1 no return")
     if map_labels is not None:
         if map_labels.dtype != np.int8 or map_labels.shape != labels.shape:
             raise InputError(f"{path}: map_labels must be int8 of the labels' shape {labels.shape}; found "
                              f"{map_labels.dtype} {map_labels.shape}")
-        if not np.isin(map_labels, (STATIC, DYNAMIC, NO_RETURN)).all():
-            bad = map_labels[~np.isin(map_labels, (STATIC, DYNAMIC, NO_RETURN))][0]
-            raise InputError(f"{path}: a map label is {int(bad)}; expected 0 permanent, 1 not permanent or -1 no return")
+        _check_values(path, map_labels, "a map label", "0 permanent, 1 not permanent or -1 no return")
     if poses is not None and (poses.shape != (labels.shape[0], 3) or poses.dtype.kind != "f"
                               or not np.isfinite(poses).all()):
         raise InputError(f"{path}: poses must be finite floats ({labels.shape[0]}, 3); found {poses.dtype} {poses.shape}")

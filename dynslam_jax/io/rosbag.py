@@ -20,7 +20,7 @@ from ..errors import LogFormatError
 from ..log import LaserLog
 from .ros_read import Catalog, CloudMessages, ScanRead, brief, read_clouds, read_scans, recording_kind
 
-__all__ = ["BagSource", "open_bag", "read_bag_log", "read_bag_scans", "read_bag_cloud_messages", "bag_kind", "BAG_SUFFIXES"]
+__all__ = ["BagSource", "is_bag_directory", "open_bag", "read_bag_log", "read_bag_scans", "read_bag_cloud_messages", "bag_kind", "BAG_SUFFIXES"]
 
 #: Extensions read as bags: ROS 1 bags and ROS 2 sqlite3 storage files.
 BAG_SUFFIXES = (".bag", ".db3")
@@ -79,6 +79,13 @@ class BagSource:
         return None  # bags carry the LaserScan's float32 geometry only
 
 
+def is_bag_directory(path: str | Path) -> bool:
+    """A ROS 2 bag as ``ros2 bag record`` writes it: a directory holding ``metadata.yaml`` and its
+    storage files (sqlite3 ``.db3`` or ``.mcap``). It is one log, read as a bag."""
+    path = Path(path)
+    return path.is_dir() and (path / "metadata.yaml").is_file()
+
+
 @contextlib.contextmanager
 def open_bag(path: str | Path) -> Iterator[BagSource]:
     """The bag ``path`` (``.bag``: ROS 1, ``.db3``: ROS 2, or a ROS 2 bag directory, sqlite3 or MCAP
@@ -88,7 +95,7 @@ def open_bag(path: str | Path) -> Iterator[BagSource]:
 
     path = Path(path)
     damage = _damage()
-    bag_dir = path.is_dir() and (path / "metadata.yaml").is_file()  # a ROS 2 bag as `ros2 bag record` writes it
+    bag_dir = is_bag_directory(path)
     if not (path.is_file() or bag_dir):
         raise LogFormatError(path, "no such file" if not path.exists() else
                              "not a file (expected a .bag or .db3 file, or a ROS 2 bag directory with metadata.yaml)")
