@@ -10,7 +10,8 @@ drifting odometry poses (``log.laser_poses``), never the true poses. Scores
 
 Methods:
 
-* dynslam-jax with its defaults (``Params()``) and the paper-faithful configuration
+* dynslam-jax with its defaults (``Params()``, the map pass off: every row scores the window labels,
+  which it leaves unchanged; map labels are ``compare_map_labels.py``'s) and the paper-faithful configuration
   (``Params.paper()``); a cumulative chain of options from the paper's configuration to the
   defaults, one change a row; the defaults with in-window scan alignment (align_iterations=2).
 * DUFOMap (``pip install dufomap``, the ``peers`` extra; skipped with a message if missing), fed
@@ -99,7 +100,7 @@ def configurations(threshold: float | None = None) -> list[tuple[str, Params]]:
     """(row name, Params): the defaults; what the energy adds (its start alone, the best single
     threshold, each term alone and together); the pose step; the paper; the chain from the
     paper to the defaults."""
-    d = Params()
+    d = Params(map_labels=False)  # every row scores the window labels only: no map pass (it leaves them unchanged)
     rows = [("dynslam-jax defaults", d),
             ("threshold start alone (solver threshold)", d.replace(solver="threshold"))]
     if threshold is not None:
@@ -130,7 +131,6 @@ def configurations(threshold: float | None = None) -> list[tuple[str, Params]]:
          {n: getattr(d, n) for n in ("delta0_m", "delta_per_m", "delta_per_range", "delta_per_turn", "gate_radius_m",
                                      "sigma_min", "init_threshold", "pair_weight", "field_weight", "field_cap",
                                      "smooth_weight", "smooth_radius_m", "smooth_per_range", "smooth_contrast")}),
-        ("  + map labels (the labels unchanged)", dict(map_labels=True)),
     ]
     rows.append(("paper-faithful (Params.paper())", Params.paper()))
     changes: dict = {}
@@ -277,11 +277,11 @@ def main(argv=None) -> None:
         for log_name in ("robotdata1.log", "run_1.log"):
             log = read_log(DATA / log_name)
             shares = []
-            for p in (Params.paper(), Params()):
+            for is_default, p in ((False, Params.paper()), (True, Params(map_labels=False))):
                 lab = classify_log(log, p).labels
                 shares.append((lab == 1).sum() / max(int(log.valid.sum()), 1))
                 if log_name == "robotdata1.log":
-                    rd_labels[p == Params()] = (log, lab)
+                    rd_labels[is_default] = (log, lab)
             lines.append(f"| {log_name} | {shares[0]:.1%} | {shares[1]:.1%} |")
         stretch = real_before_after(rd_labels[False][0], rd_labels[False][1], rd_labels[True][1])
         lines += ["", f"Picture: robotdata1.log scans {stretch.start}-{stretch.stop - 1} "
