@@ -1,4 +1,5 @@
-"""Point clouds before classification: voxel downsampling to a fixed size, and KISS-ICP odometry.
+"""Point clouds before classification: voxel downsampling to a fixed size, range images with
+surface normals, per-point labels from the players', and KISS-ICP odometry.
 
 numpy only (KISS-ICP is C++ behind its Python bindings); no files, no printing. The readers in
 ``io`` return the clouds as read (:class:`~dynslam_jax.io.ros_read.CloudMessages`);
@@ -8,16 +9,17 @@ estimating the poses here when the recording has no odometry.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from .log import CloudLog
+from .log import CloudLog, RangeImages
 
 if TYPE_CHECKING:
     from .io.ros_read import CloudMessages
 
-__all__ = ["voxel_centroids", "downsample_to", "scan_points", "kiss_icp_poses", "cloud_log"]
+__all__ = ["voxel_centroids", "downsample_to", "scan_points", "kiss_icp_poses", "cloud_log", "ring_table",
+           "RingLayout", "ring_layout", "range_image", "range_images", "point_labels"]
 
 
 def _voxel_keys(points: np.ndarray, voxel_m: float) -> np.ndarray:
@@ -91,6 +93,160 @@ def scan_points(points: np.ndarray, n_players: int, match_factor: int, seed: int
     return out, valid
 
 
+# ------------------------------------------------------------------------------ range images
+
+#: most rings a ring table may have; a cloud whose elevations form more clusters (a solid-state
+#: or merged cloud) gets even elevation bins of :data:`FALLBACK_BIN_RAD` instead
+MAX_RINGS = 256
+FALLBACK_BIN_RAD = float(np.deg2rad(0.5))
+_RING_GAP_RAD = float(np.deg2rad(0.15))  # elevations farther apart than this are different rings
+
+
+class RingLayout(NamedTuple):
+    """The image layout of a log's clouds: one row per ring, ``columns`` azimuth columns."""
+
+    elevations_rad: np.ndarray  # (H,) float64 ascending ring elevations
+    columns: int  # W
+
+
+def _elevation(points: np.ndarray) -> np.ndarray:
+    return np.arctan2(points[:, 2], np.hypot(points[:, 0], points[:, 1]))
+
+
+def ring_table(clouds: list[np.ndarray], rings: list[np.ndarray] | None = None, *, sample: int = 20) -> np.ndarray:
+    """(H,) ascending elevations (radians) of the sensor's rings, from the first ``sample``
+    clouds: the median elevation of each ring index where the clouds carry one (``rings``,
+    e.g. a PointCloud2 ``ring`` field), else the clusters of the points' elevations (gaps
+    wider than 0.15 degrees separate rings: a spinning lidar's lasers have fixed elevations).
+    More than :data:`MAX_RINGS` clusters: even bins of 0.5 degrees over the elevations seen.
+    """
+    pts = [np.asarray(c, np.float64) for c in clouds[:sample] if len(c)]
+    if not pts:
+        return np.zeros(1)
+    el = _elevation(np.concatenate(pts))
+    if rings is not None:
+        ring = np.concatenate([np.asarray(r) for r, c in zip(rings[:sample], clouds[:sample]) if len(c)])
+        ids = np.unique(ring)
+        table = np.array([np.median(el[ring == i]) for i in ids])
+        return np.sort(table)
+    el = np.sort(el)
+    cuts = np.flatnonzero(np.diff(el) > _RING_GAP_RAD) + 1
+    if len(cuts) + 1 > MAX_RINGS:
+        lo, hi = el[0], el[-1]
+        n = max(1, int(np.ceil((hi - lo) / FALLBACK_BIN_RAD)))
+        return lo + (np.arange(n) + 0.5) * (hi - lo) / n
+    return np.array([np.median(part) for part in np.split(el, cuts)])
+
+
+def ring_layout(clouds: list[np.ndarray], rings: list[np.ndarray] | None = None) -> RingLayout:
+    """The :class:`RingLayout` of a log: its :func:`ring_table`, and as many columns as the
+    busiest ring of the first clouds has points (a multiple of 8, at least 64): one return
+    per column for a spinning lidar."""
+    table = ring_table(clouds, rings)
+    busiest = 0
+    for c in clouds[:20]:
+        if len(c):
+            row = _rows_of(np.asarray(c, np.float64), table)
+            busiest = max(busiest, int(np.bincount(row, minlength=len(table)).max()))
+    return RingLayout(table, int(max(64, -(-busiest // 8) * 8)))
+
+
+def _rows_of(points: np.ndarray, table: np.ndarray) -> np.ndarray:
+    """Nearest ring of each point (n,) by elevation."""
+    mid = 0.5 * (table[1:] + table[:-1])
+    return np.searchsorted(mid, _elevation(points)).astype(np.int64)
+
+
+def _columns_of(points: np.ndarray, columns: int) -> np.ndarray:
+    az = np.arctan2(points[:, 1], points[:, 0])
+    return np.floor((az + np.pi) * (columns / (2 * np.pi)) + 0.5).astype(np.int64) % columns
+
+
+def range_image(points: np.ndarray, layout: RingLayout, *, plane_tol_m: float = 0.03,
+                plane_tol_per_range: float = 0.01) -> np.ndarray:
+    """(H, W, 8) float32 cells of one cloud (see :class:`~dynslam_jax.log.RangeImages`).
+
+    Each point goes to its nearest ring (by elevation) and azimuth column; where several
+    land in one cell the nearest is kept. A cell's normal comes from the central differences
+    of its 3 x 3 neighbourhood (one-sided at a missing neighbour; azimuth wraps); it is a
+    plane (kind 2) if every neighbour of the patch lies within ``plane_tol_m +
+    plane_tol_per_range * range`` of that plane, which rejects corners and the silhouettes
+    of objects in front of others.
+    """
+    table, W = layout.elevations_rad, layout.columns
+    H = len(table)
+    pts = np.asarray(points, np.float64)
+    img = np.full((H, W, 3), np.nan)
+    if len(pts):
+        rng = np.linalg.norm(pts, axis=1)
+        flat = _rows_of(pts, table) * W + _columns_of(pts, W)
+        order = np.lexsort((-rng, flat))  # per cell, the nearest last: the last write wins
+        img.reshape(-1, 3)[flat[order]] = pts[order]
+    ok = np.isfinite(img[..., 0])
+
+    def shifted(a, di, dj, fill):
+        out = np.roll(a, -dj, axis=1)  # column j + dj (azimuth wraps)
+        if di:
+            out = np.concatenate([out[di:], np.full_like(out[:di], fill)]) if di > 0 else \
+                np.concatenate([np.full_like(out[di:], fill), out[:di]])
+        return out
+
+    def tangent(di, dj):
+        fwd, bwd = shifted(img, di, dj, np.nan), shifted(img, -di, -dj, np.nan)
+        f_ok, b_ok = np.isfinite(fwd[..., 0]), np.isfinite(bwd[..., 0])
+        t = np.where((f_ok & b_ok)[..., None], fwd - bwd,
+                     np.where(f_ok[..., None], fwd - img, np.where(b_ok[..., None], img - bwd, np.nan)))
+        return t
+
+    n = np.cross(tangent(0, 1), tangent(1, 0))
+    norm = np.linalg.norm(n, axis=-1)
+    has_normal = ok & np.isfinite(norm) & (norm > 1e-9)
+    n = np.where(has_normal[..., None], n / np.where(has_normal, norm, 1.0)[..., None], 0.0)
+    reach = np.zeros((H, W))
+    worst = np.zeros((H, W))
+    count = np.zeros((H, W), np.int64)
+    for di in (-1, 0, 1):
+        for dj in (-1, 0, 1):
+            if di == dj == 0:
+                continue
+            nb = shifted(img, di, dj, np.nan)
+            nb_ok = np.isfinite(nb[..., 0]) & ok
+            diff = np.where(nb_ok[..., None], nb - img, 0.0)
+            reach = np.maximum(reach, np.linalg.norm(diff, axis=-1))
+            worst = np.maximum(worst, np.abs(np.sum(diff * n, axis=-1)))
+            count += nb_ok
+    rng_img = np.where(ok, np.linalg.norm(np.where(ok[..., None], img, 0.0), axis=-1), 0.0)
+    planar = has_normal & (count >= 4) & (worst <= plane_tol_m + plane_tol_per_range * rng_img)
+    cells = np.zeros((H, W, 8), np.float32)
+    cells[..., :3] = np.where(ok[..., None], img, 0.0)
+    cells[..., 3:6] = np.where(planar[..., None], n, 0.0)
+    cells[..., 6] = reach
+    cells[..., 7] = np.where(planar, 2, np.where(ok, 1, 0))
+    return cells
+
+
+def range_images(clouds: list[np.ndarray], layout: RingLayout) -> RangeImages:
+    """The :class:`~dynslam_jax.log.RangeImages` of every cloud (``range_image``)."""
+    cells = np.stack([range_image(c, layout) for c in clouds]) if clouds else \
+        np.zeros((0, len(layout.elevations_rad), layout.columns, 8), np.float32)
+    return RangeImages(cells, np.asarray(layout.elevations_rad, np.float64))
+
+
+def point_labels(points: np.ndarray, players: np.ndarray, labels: np.ndarray) -> np.ndarray:
+    """(m,) int8 label of each point of one cloud (m, 3): that of its nearest player
+    (``players`` (n, 3), sensor frame, with ``labels`` (n,); players with label -1 are not
+    used). -1 for every point where no player has a label."""
+    from scipy.spatial import cKDTree
+
+    keep = labels >= 0
+    out = np.full(len(points), -1, np.int8)
+    if not keep.any() or not len(points):
+        return out
+    _, idx = cKDTree(np.asarray(players, np.float64)[keep]).query(np.asarray(points, np.float64))
+    out[:] = labels[keep][idx]
+    return out
+
+
 def kiss_icp_poses(
     clouds: list[np.ndarray], *, max_range_m: float, min_range_m: float, voxel_m: float
 ) -> np.ndarray:
@@ -126,12 +282,14 @@ def cloud_log(
     max_range_m: float = 80.0,
     min_range_m: float = 0.0,
     icp_voxel_m: float = 0.0,
+    images: bool = True,
 ) -> CloudLog:
     """The :class:`CloudLog` of clouds as read: each cloud voxel-downsampled to ``n_players``
     players and ``match_factor * n_players`` association candidates (:func:`scan_points`,
     seeded by the cloud's index among its topic's messages, so reading a file twice gives the
     same points); the recording's poses, or KISS-ICP poses on the full clouds where it has no
-    odometry (``icp_voxel_m`` its voxel size, 0 for its default)."""
+    odometry (``icp_voxel_m`` its voxel size, 0 for its default); with ``images``, the full
+    clouds as :class:`~dynslam_jax.log.RangeImages` for the projective association."""
     if messages.poses is not None:
         poses, pose_source = messages.poses, messages.pose_source
     else:
@@ -139,7 +297,8 @@ def cloud_log(
         pose_source = "kiss-icp"
     pts, valid = zip(*(scan_points(c, n_players, match_factor, seed=int(i))
                        for c, i in zip(messages.clouds, messages.ordinals)))
+    images = range_images(messages.clouds, ring_layout(messages.clouds)) if images else None
     return CloudLog(
         points_m=np.stack(pts), valid=np.stack(valid), poses=poses, stamps=messages.stamps,
-        n_players=n_players, pose_source=pose_source, source=messages.source,
+        n_players=n_players, pose_source=pose_source, source=messages.source, images=images,
     )

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
+from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["LaserLog", "CloudLog"]
+__all__ = ["LaserLog", "CloudLog", "RangeImages"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -72,6 +73,24 @@ class LaserLog:
         )
 
 
+class RangeImages(NamedTuple):
+    """Every scan of a cloud log as a ring x azimuth image of its returns, with local surfaces.
+
+    ``cells[k, i, j]`` holds the nearest return of scan k in ring i, azimuth column j
+    (column j at azimuth -pi + 2 pi j / W): x, y, z in the sensor frame (metres); the unit
+    normal of the surface through its 3 x 3 image neighbourhood (0 where it has none); the
+    reach, the distance to its farthest neighbour in that patch (metres: how far the plane
+    stands for the surface); and its kind, 0 no return, 1 a point, 2 a point on a plane.
+    """
+
+    cells: np.ndarray  # (n_scans, H, W, 8) float32
+    elevations_rad: np.ndarray  # (H,) float64 ring elevations, ascending
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.cells.shape[1], self.cells.shape[2]
+
+
 @dataclasses.dataclass(frozen=True)
 class CloudLog:
     """A 3D point-cloud log in SI units, downsampled to a fixed number of points per scan.
@@ -86,6 +105,8 @@ class CloudLog:
       n_players: players per scan (<= n_points).
       pose_source: where the poses came from ('odometry', 'tf', 'kiss-icp', ...).
       source: where the log came from, for messages.
+      images: the full clouds as :class:`RangeImages` (what the projective association
+        measures the players against), or None (only the nearest-point association).
     """
 
     points_m: np.ndarray
@@ -95,6 +116,7 @@ class CloudLog:
     n_players: int
     pose_source: str = "given"
     source: str = "<memory>"
+    images: RangeImages | None = None
 
     def __post_init__(self) -> None:
         n_scans, n_points, dim = self.points_m.shape
@@ -108,6 +130,11 @@ class CloudLog:
             raise ValueError(f"stamps has shape {self.stamps.shape}, expected ({n_scans},)")
         if not 1 <= self.n_players <= n_points:
             raise ValueError(f"n_players={self.n_players} must lie in [1, {n_points}]")
+        if self.images is not None and (self.images.cells.ndim != 4 or self.images.cells.shape[0] != n_scans
+                                        or self.images.cells.shape[3] != 8
+                                        or self.images.elevations_rad.shape != self.images.cells.shape[1:2]):
+            raise ValueError(f"images: cells {self.images.cells.shape}, elevations {self.images.elevations_rad.shape}; "
+                             f"expected ({n_scans}, H, W, 8) and (H,)")
 
     @property
     def n_scans(self) -> int:

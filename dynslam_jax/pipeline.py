@@ -14,10 +14,11 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from .config import NumericParams, Params
 from .core.energy import energy_terms
 from .core.features import WindowFeatures, observed_median, point_features, window_features
-from .core.projective import projective_features
+from .core.projective import match_features, projective_features
+from .core.range_image import cloud_matches
 from .core.permanence import FAR_M, long_evidence, map_energy_terms, map_matches
-from .core.windows import (MapBatch, PointWindowBatch, WindowBatch, gather_map_windows, gather_point_windows,
-                           gather_windows, turn_per_scan, window_indices)
+from .core.windows import (CloudWindowBatch, MapBatch, PointWindowBatch, WindowBatch, gather_cloud_windows,
+                           gather_map_windows, gather_point_windows, gather_windows, turn_per_scan, window_indices)
 from .errors import ConfigError, InputError
 from .log import CloudLog, LaserLog
 from .poses import prepare_log
@@ -27,7 +28,7 @@ from .solvers.base import REGISTRY
 __all__ = [
     "Classification", "classify", "classify_log", "classify_cloud_log", "initial_labels",
     "classify_windows", "classify_windows_sweep", "classify_point_windows", "classify_log_sweep",
-    "SweepClassification", "chunk_for", "grid_chunk_for", "window_bytes", "window_mesh", "label_window",
+    "classify_cloud_windows", "SweepClassification", "chunk_for", "grid_chunk_for", "window_bytes", "window_mesh", "label_window",
     "static_options", "WindowEvidence", "window_evidence", "label_map", "classify_map_windows", "map_pass", "map_reach",
     "map_options",
 ]
@@ -268,6 +269,29 @@ def classify_point_windows(batch: PointWindowBatch, num: NumericParams, keys, **
         q, q_valid, p, p_valid, travelled = row
         return label_window(point_features(q, q_valid, p, p_valid, travelled, num), q_valid, num, key,
                             ordered=False, **static)
+
+    return jax.vmap(one)(tuple(batch), keys)
+
+
+@partial(jax.jit, static_argnames=_SOLVE + _ASSOC + ("columns",))
+def classify_cloud_windows(batch: CloudWindowBatch, slab, elevations, num: NumericParams, keys, *, columns: int,
+                           **static):
+    """Labels of the reference players of a batch of 3D windows with the projective association
+    (:func:`~dynslam_jax.core.range_image.cloud_matches` against the companions' range images
+    in ``slab`` (L * H * W, 8), ring ``elevations`` (H,), ``columns`` W), then the same
+    features (:func:`~dynslam_jax.core.projective.match_features`), energy and solver as 2D.
+
+    Returns labels (C, N) int8, energy (C,), iterations (C,), status (C,), n_players (C,).
+    """
+    search = static.pop("search_beams")
+    for k in _ASSOC:
+        static.pop(k, None)
+
+    def one(row, key):
+        q, q_valid, scans, rel, travelled = row
+        m = cloud_matches(q, q_valid, slab, scans, rel, elevations, columns=columns, search_cols=search,
+                          occlusion_margin_m=num.occlusion_margin_m)
+        return label_window(match_features(m, q_valid, travelled, num), q_valid, num, key, ordered=False, **static)
 
     return jax.vmap(one)(tuple(batch), keys)
 
@@ -592,8 +616,17 @@ def classify_cloud_log(
     _check_params(params, log.n_players)
     ref, nbr, mesh, _, chunk = _plan(log.n_scans, log.n_players, params, log.source)
     num, static = params.numeric(), static_options(params)
+    projective = params.association == "projective" and log.images is not None
 
     def run(start, stop, keys):
+        if projective:
+            cells = log.images.cells
+            batch, slab = gather_cloud_windows(log.points_m, log.valid, log.poses, cells, log.n_players,
+                                               ref[start:stop], nbr[start:stop], pad_to=chunk,
+                                               slab_scans=min(chunk + params.window + 1, log.n_scans))
+            elev = jnp.asarray(log.images.elevations_rad, jnp.float32)
+            return classify_cloud_windows(_place(batch, mesh), slab, elev, num, _place(keys, mesh),
+                                          columns=cells.shape[2], **static)
         batch = gather_point_windows(log.points_m, log.valid, log.poses, log.n_players, ref[start:stop],
                                      nbr[start:stop], pad_to=chunk)
         return classify_point_windows(_place(batch, mesh), num, _place(keys, mesh), **static)

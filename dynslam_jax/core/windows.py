@@ -18,7 +18,7 @@ PLACEMENTS = ("forward", "centered", "past")
 
 __all__ = [
     "PLACEMENTS", "window_back", "WindowBatch", "MapBatch", "gather_map_windows", "turn_per_scan", "PointWindowBatch", "window_indices", "relative_poses", "path_length",
-    "gather_windows", "gather_point_windows",
+    "gather_windows", "gather_point_windows", "CloudWindowBatch", "gather_cloud_windows",
 ]
 
 
@@ -217,3 +217,50 @@ def gather_point_windows(
         extra = pad_to - n
         batch = PointWindowBatch(*(np.concatenate([a, np.zeros((extra,) + a.shape[1:], a.dtype)]) for a in batch))
     return batch
+
+
+class CloudWindowBatch(NamedTuple):
+    """A batch of C 3D windows for the projective association: N players per reference scan,
+    t companions given as scans of a slab of range images (:func:`gather_cloud_windows`)."""
+
+    q: np.ndarray  # (C, N, 3) float32 reference players in the reference sensor frame, metres
+    q_valid: np.ndarray  # (C, N) bool
+    scans: np.ndarray  # (C, t) int32 index of each companion in the slab
+    rel: np.ndarray  # (C, t, 4, 4) float32 transform from the reference frame to the companion's
+    travelled_m: np.ndarray  # (C, t) float32 distance travelled between reference and companion
+
+
+def gather_cloud_windows(
+    points: np.ndarray, valid: np.ndarray, poses: np.ndarray, cells: np.ndarray, n_players: int,
+    ref: np.ndarray, nbr: np.ndarray, *, pad_to: int, slab_scans: int,
+) -> tuple[CloudWindowBatch, np.ndarray]:
+    """Windows ``ref`` (W,) with companions ``nbr`` (W, t) of a cloud log, and the slab of the
+    range images they read: ``slab_scans`` consecutive scans from the first companion (padded
+    with empty images), flattened to (slab_scans * H * W, 8).
+
+    Args:
+      points, valid: (S, M, 3), (S, M) the log's points; the first ``n_players`` are players.
+      poses: (S, 4, 4) float64 sensor poses; cells: (S, H, W, 8) range images.
+      pad_to: pad with empty windows to this many (>= W).
+    The transforms are formed in float64 (as :func:`relative_poses` does in 2D).
+    """
+    lo = int(nbr.min())
+    span = int(nbr.max()) + 1 - lo
+    if span > slab_scans:
+        raise ValueError(f"windows span {span} scans, more than the slab's {slab_scans}")
+    steps = np.linalg.norm(np.diff(poses[:, :3, 3], axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(steps)])
+    rel = np.linalg.inv(poses[nbr]) @ poses[ref][:, None]  # (W, t, 4, 4): reference -> companion
+    batch = CloudWindowBatch(
+        q=points[ref, :n_players],
+        q_valid=valid[ref, :n_players],
+        scans=(nbr - lo).astype(np.int32),
+        rel=rel.astype(np.float32),
+        travelled_m=np.abs(cum[nbr] - cum[ref][:, None]).astype(np.float32),
+    )
+    n = len(ref)
+    if pad_to > n:
+        batch = CloudWindowBatch(*(np.concatenate([a, np.zeros((pad_to - n,) + a.shape[1:], a.dtype)]) for a in batch))
+    slab = np.zeros((slab_scans,) + cells.shape[1:], np.float32)
+    slab[:span] = cells[lo:lo + span]
+    return batch, slab.reshape(-1, cells.shape[-1])
