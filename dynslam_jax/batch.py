@@ -15,11 +15,13 @@ import time
 from pathlib import Path
 from typing import Callable, Iterable, NamedTuple, Sequence
 
+import numpy as np
+
 from .config import Params
 from .errors import ConfigError, DynslamError, InputError
 
 __all__ = [
-    "LogResult", "expand_logs", "classify_file", "is_finished", "run_task", "run_many", "default_jobs", "skipped",
+    "LogResult", "expand_logs", "classify_file", "cloud_point_labels", "is_finished", "run_task", "run_many", "default_jobs", "skipped",
     "summarise", "EXECUTION_FIELDS", "RAY_MISSING",
 ]
 
@@ -103,19 +105,37 @@ def read_cloud_log(path: Path, params: Params):
                            odom_frame=params.odom_frame, max_range_m=params.max_range_m, min_range_m=params.min_range_m)
     log = cloud_log(msgs, n_players=params.cloud_players, match_factor=params.cloud_match_factor,
                     max_range_m=params.max_range_m, min_range_m=params.min_range_m, icp_voxel_m=params.icp_voxel_m)
-    return CloudRead(log=log, topic=msgs.topic, ordinals=msgs.ordinals, frame_id=msgs.frame_id)
+    return CloudRead(log=log, topic=msgs.topic, ordinals=msgs.ordinals, frame_id=msgs.frame_id, clouds=msgs.clouds,
+                     kept=msgs.kept)
+
+
+def cloud_point_labels(read, labels: np.ndarray) -> list[np.ndarray]:
+    """Per scan (m_all,) int8 labels of every point of each input cloud, in the message's
+    order, from the players' ``labels`` (n_scans, n_players): each point read gets its
+    nearest player's label (:func:`dynslam_jax.clouds.point_labels`), the others -1."""
+    from .clouds import point_labels
+
+    players, ok = read.log.players()
+    out = []
+    for k, (cloud, keep) in enumerate(zip(read.clouds, read.kept)):
+        lab = np.full(len(keep), -1, np.int8)
+        lab[keep] = point_labels(cloud, players[k][ok[k]], labels[k][ok[k]])
+        out.append(lab)
+    return out
 
 
 def classify_file(path: Path, target: Path, params: Params, progress: Callable[[int, int], None],
-                  phase: Callable[[str], None] | None = None):
+                  phase: Callable[[str], None] | None = None, cloud_params: Params | None = None):
     """Read one log (text, or a ROS recording's scans or clouds), classify it, write ``target``.
 
     ``target`` ending in .mcap gets a labelled MCAP (a copy of an MCAP input with the labels
     and map labels as new topics; any other input converted with them); anything else the
     labels .npz (``labels`` and, with ``map_labels`` on, ``map_labels``).
     ``progress(done, total)`` counts scans; ``phase(name)`` is told 'reading', 'classifying',
-    'map labels' and 'writing' as they start. Returns the log and its
-    :class:`~dynslam_jax.pipeline.Classification`.
+    'map labels' and 'writing' as they start. ``cloud_params``: the parameters for a
+    point-cloud input (None: ``params``; the CLI's ``--preset auto`` gives ``Params.clouds()``
+    with the user's flags); which were used is the result's ``params``. Returns the log and
+    its :class:`~dynslam_jax.pipeline.Classification`.
     """
     from .io import RECORDINGS, log_suffix, open_recording, read_log, write_labels
     from .io.mcap import write_labelled_copy, write_mcap_log
@@ -134,6 +154,7 @@ def classify_file(path: Path, target: Path, params: Params, progress: Callable[[
             if kind == "scan":
                 read = read_scans(src, scan_topic=params.scan_topic, **ranges, **topics)
         if kind == "cloud":
+            params = cloud_params or params
             if to_mcap and suffix != ".mcap":
                 raise InputError(f"{target}: labelled point clouds are written as a copy of an .mcap input only; "
                                  f"write the labels of {path.name} to an .npz")
@@ -148,16 +169,17 @@ def classify_file(path: Path, target: Path, params: Params, progress: Callable[[
     else:
         result = classify_log(log, params, progress=progress, phase=phase)
     phase("writing")
+    points = cloud_point_labels(read, result.labels) if kind == "cloud" else None
     if to_mcap:
         if read is not None and suffix == ".mcap":
             write_labelled_copy(path, target, read, result.labels, map_labels=result.map_labels,
-                                params_json=params.to_json())
+                                params_json=params.to_json(), point_labels=points)
         else:
             write_mcap_log(log, target, labels=result.labels, map_labels=result.map_labels,
                            range_min_m=params.min_range_m, range_max_m=params.max_range_m, params_json=params.to_json())
     else:
         write_labels(target, result.labels, log.stamps, params.to_json(), map_labels=result.map_labels,
-                     poses=result.poses)
+                     poses=result.poses, point_labels=points)
     return log, result
 
 
@@ -165,9 +187,10 @@ def _label_params(d: dict) -> dict:
     return {k: v for k, v in d.items() if k not in EXECUTION_FIELDS}
 
 
-def is_finished(target: Path, params: Params) -> bool:
-    """Whether ``target`` is a labels file written with ``params`` (outputs are atomic, so
-    one that exists is whole); the batching fields (:data:`EXECUTION_FIELDS`) do not count."""
+def is_finished(target: Path, params: Params, cloud_params: Params | None = None) -> bool:
+    """Whether ``target`` is a labels file written with ``params`` (or ``cloud_params``: a
+    cloud log's; outputs are atomic, so one that exists is whole); the batching fields
+    (:data:`EXECUTION_FIELDS`) do not count."""
     from .io import read_labels
 
     if not target.is_file():
@@ -176,14 +199,16 @@ def is_finished(target: Path, params: Params) -> bool:
         written = read_labels(target).params
     except DynslamError:
         return False
-    return _label_params(written) == _label_params(json.loads(params.to_json()))
+    return any(_label_params(written) == _label_params(json.loads(p.to_json()))
+               for p in (params, cloud_params) if p is not None)
 
 
-def run_task(path: str, target: str, params: Params) -> LogResult:
+def run_task(path: str, target: str, params: Params, cloud_params: Params | None = None) -> LogResult:
     """Classify one log into ``target``; a failure is returned, not raised (it is one log's)."""
     t0 = time.perf_counter()
     try:
-        _log, res = classify_file(Path(path), Path(target), params, lambda done, total: None)
+        _log, res = classify_file(Path(path), Path(target), params, lambda done, total: None,
+                                  cloud_params=cloud_params)
     except DynslamError as err:
         return LogResult(path, target, "failed", seconds=time.perf_counter() - t0, error=str(err))
     except Exception as err:  # noqa: BLE001 -- an unexpected failure is still this log's alone
@@ -209,13 +234,15 @@ def run_many(
     ray: bool = False,
     ray_address: str | None = None,
     on_result: Callable[[LogResult], None] = lambda r: None,
+    cloud_params: Params | None = None,
 ) -> list[LogResult]:
     """Run :func:`run_task` for every (log, target) of ``tasks``; ``on_result`` is called as
     each finishes (in finishing order). Returns the results in the order of ``tasks``.
 
     With ``ray`` (or a ``ray_address``) each log is one Ray task (``ray.init`` is called unless
     Ray is already initialised); else ``jobs`` > 1 spawns a local process pool, and
-    ``jobs == 1`` runs here, one log after the other.
+    ``jobs == 1`` runs here, one log after the other. ``cloud_params``: as for
+    :func:`classify_file`.
 
     Raises:
       ConfigError: Ray asked for but not installed, or ``jobs`` < 1.
@@ -223,25 +250,25 @@ def run_many(
     if jobs < 1:
         raise ConfigError(f"--jobs {jobs}: expected at least 1")
     if ray or ray_address:
-        results = _run_ray(tasks, params, ray_address, on_result)
+        results = _run_ray(tasks, params, ray_address, on_result, cloud_params)
     elif jobs > 1 and len(tasks) > 1:
-        results = _run_pool(tasks, params, jobs, on_result)
+        results = _run_pool(tasks, params, jobs, on_result, cloud_params)
     else:
         results = []
         for path, target in tasks:
-            results.append(run_task(str(path), str(target), params))
+            results.append(run_task(str(path), str(target), params, cloud_params))
             on_result(results[-1])
     order = {str(t): k for k, (_p, t) in enumerate(tasks)}
     return sorted(results, key=lambda r: order[r.target])
 
 
-def _run_pool(tasks, params, jobs, on_result) -> list[LogResult]:
+def _run_pool(tasks, params, jobs, on_result, cloud_params=None) -> list[LogResult]:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     results = []
     with ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = {pool.submit(run_task, str(p), str(t), params): (p, t) for p, t in tasks}
+        futures = {pool.submit(run_task, str(p), str(t), params, cloud_params): (p, t) for p, t in tasks}
         for fut in as_completed(futures):
             p, t = futures[fut]
             try:
@@ -253,7 +280,7 @@ def _run_pool(tasks, params, jobs, on_result) -> list[LogResult]:
     return results
 
 
-def _run_ray(tasks, params, address, on_result) -> list[LogResult]:
+def _run_ray(tasks, params, address, on_result, cloud_params=None) -> list[LogResult]:
     try:
         import ray
     except ImportError:
@@ -266,7 +293,7 @@ def _run_ray(tasks, params, address, on_result) -> list[LogResult]:
             ray.init(include_dashboard=False, log_to_driver=False)
     try:
         remote = ray.remote(num_cpus=1)(run_task)
-        pending = {remote.remote(str(p), str(t), params): (p, t) for p, t in tasks}
+        pending = {remote.remote(str(p), str(t), params, cloud_params): (p, t) for p, t in tasks}
         results = []
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1)

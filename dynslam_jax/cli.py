@@ -258,17 +258,19 @@ def _pipeline_callbacks(bar: _Phases, task: int):
 
 def _classify_impl(logs: list[Path], output: Path, config: Optional[Path], quiet: bool, jobs: Optional[int] = None,
                    ray: bool = False, ray_address: Optional[str] = None, force: bool = False,
-                   plot: Optional[Path] = None, plot_scans: str = "", preset: str = "defaults", **flags: Any) -> None:
+                   plot: Optional[Path] = None, plot_scans: str = "", preset: str = "auto", **flags: Any) -> None:
     from .batch import expand_logs
-    from .config import PRESETS
+    from .config import PRESETS, Params
     from .errors import DynslamError
 
-    if preset not in PRESETS:
-        _fail(f"--preset {preset!r}: expected one of {', '.join(PRESETS)}")
-    if preset != "defaults" and config:
+    if preset != "auto" and preset not in PRESETS:
+        _fail(f"--preset {preset!r}: expected auto or one of {', '.join(PRESETS)}")
+    if preset != "auto" and config:
         _fail("--preset and --config: give one of them (a config file holds every parameter it sets)")
     try:
-        params = _params(config, flags, default=PRESETS[preset]())
+        params = _params(config, flags, default=PRESETS["defaults" if preset == "auto" else preset]())
+        # auto: a point-cloud input starts from the cloud preset (the user's flags still apply)
+        cloud_params = _params(None, flags, default=Params.clouds()) if preset == "auto" and not config else None
         paths, many = expand_logs(logs)
     except DynslamError as err:
         _fail(str(err))
@@ -279,12 +281,13 @@ def _classify_impl(logs: list[Path], output: Path, config: Optional[Path], quiet
         if output.exists() and not output.is_dir():
             _fail(f"{output}: with several logs the output must be a directory")
         _check_output(output, directory=True)
-        _classify_many(paths, output, params, quiet, jobs, ray, ray_address, force)
+        _classify_many(paths, output, params, quiet, jobs, ray, ray_address, force, cloud_params)
         return
     if output.is_dir():
         _fail(f"{output}: is a directory; for one log the output is an .npz or .mcap file")
     _check_output(output)  # before the work, not after it
-    if any(r.status == "failed" for r in _classify_here(paths, [output], params, quiet, plot, plot_scans)):
+    if any(r.status == "failed" for r in _classify_here(paths, [output], params, quiet, plot, plot_scans,
+                                                        cloud_params)):
         raise typer.Exit(1)
 
 
@@ -301,18 +304,21 @@ def _check_plot(plot: Optional[Path], plot_scans: str, *, several: bool) -> None
     _check_output(plot)
 
 
-def _done_line(name: str, scans: int, share: float, seconds: float, target, transient: float | None = None) -> str:
+def _done_line(name: str, scans: int, share: float, seconds: float, target, transient: float | None = None,
+               clouds: bool = False) -> str:
     maps = f", {transient:.1%} not permanent" if transient is not None else ""
-    return f"{name}: {scans} scans, {share:.1%} of returns dynamic{maps}, {seconds:.1f} s -> {target}"
+    what = "point clouds, " if clouds else ""
+    return f"{name}: {what}{scans} scans, {share:.1%} of returns dynamic{maps}, {seconds:.1f} s -> {target}"
 
 
 def _classify_here(paths: list[Path], targets: list[Path], params, quiet: bool, plot: Optional[Path] = None,
-                   plot_scans: str = "") -> list:
+                   plot_scans: str = "", cloud_params=None) -> list:
     """Classify logs one after the other in this process, with a progress line per log (phases
     reading, compiling, classifying, writing; scans counted to the total). ``plot``: a
     picture of the (one) log's labels, ``plot_scans`` 'A:B' of its scans."""
     from .batch import LogResult, classify_file
     from .errors import DynslamError
+    from .log import CloudLog
 
     results = []
     with _Phases(quiet) as bar:
@@ -321,7 +327,7 @@ def _classify_here(paths: list[Path], targets: list[Path], params, quiet: bool, 
             progress, phase = _pipeline_callbacks(bar, task)
             t0 = time.perf_counter()
             try:
-                log, result = classify_file(path, target, params, progress, phase)
+                log, result = classify_file(path, target, params, progress, phase, cloud_params=cloud_params)
                 if plot is not None:
                     from .viz import parse_scans, plot_labels
 
@@ -341,14 +347,18 @@ def _classify_here(paths: list[Path], targets: list[Path], params, quiet: bool, 
             seconds = time.perf_counter() - t0
             results.append(LogResult(str(path), str(target), "done", log.n_scans, dyn, ret, seconds, transient=transient))
             bar.remove(task)
+            clouds = isinstance(log, CloudLog)
+            if clouds and cloud_params is not None and result.params == cloud_params:
+                bar.result(f"{path.name}: point clouds: preset 'clouds' (Params.clouds(); --preset defaults for "
+                           f"the 2D defaults)")
             bar.result(_done_line(path.name, log.n_scans, dyn / max(ret, 1), seconds, target,
-                                  transient / max(ret, 1) if transient >= 0 else None)
+                                  transient / max(ret, 1) if transient >= 0 else None, clouds)
                        + (f", picture {plot}" if plot is not None else ""))
     return results
 
 
 def _classify_many(paths: list[Path], output: Path, params, quiet: bool, jobs: Optional[int], ray: bool,
-                   ray_address: Optional[str], force: bool) -> None:
+                   ray_address: Optional[str], force: bool, cloud_params=None) -> None:
     """Several logs into the directory ``output``: skip finished ones, run the rest (here, on
     a process pool or on Ray), then print a summary table; exit 1 if any log failed."""
     from rich.console import Console
@@ -371,7 +381,7 @@ def _classify_many(paths: list[Path], output: Path, params, quiet: bool, jobs: O
         _fail(f"{output}: cannot create the output directory ({err.strerror})")
     results, todo = [], []
     for p, t in zip(paths, targets):
-        if not force and is_finished(t, params):
+        if not force and is_finished(t, params, cloud_params):
             results.append(skipped(p, t))
             console.print(f"skipped {p.name}: {t} is done with these parameters (--force redoes it)", markup=False)
         else:
@@ -386,10 +396,12 @@ def _classify_many(paths: list[Path], output: Path, params, quiet: bool, jobs: O
                                      r.transient / max(r.returns, 1) if r.transient >= 0 else None), markup=False)
 
     if todo and n_jobs == 1 and not (ray or ray_address):
-        results += _classify_here([p for p, _ in todo], [t for _, t in todo], params, quiet)
+        results += _classify_here([p for p, _ in todo], [t for _, t in todo], params, quiet,
+                                  cloud_params=cloud_params)
     elif todo:
         try:
-            results += run_many(todo, params, jobs=n_jobs, ray=ray, ray_address=ray_address, on_result=report)
+            results += run_many(todo, params, jobs=n_jobs, ray=ray, ray_address=ray_address, on_result=report,
+                                cloud_params=cloud_params)
         except DynslamError as err:
             _fail(str(err))
     order = {t: k for k, t in enumerate(targets)}
@@ -429,8 +441,9 @@ def _classify_signature() -> inspect.Signature:
         inspect.Parameter("config", inspect.Parameter.KEYWORD_ONLY, annotation=Optional[Path],
                           default=typer.Option(None, "--config", "-c", help="JSON or TOML file of parameters; flags override it.")),
         inspect.Parameter("preset", inspect.Parameter.KEYWORD_ONLY, annotation=str,
-                          default=typer.Option("defaults", "--preset", help="Starting values: 'defaults' (tuned on "
-                                               "2D scans), 'clouds' (3D point clouds: Params.clouds()) or 'paper' "
+                          default=typer.Option("auto", "--preset", help="Starting values: 'auto' (clouds for "
+                                               "point-cloud inputs, else defaults), 'defaults' (tuned on 2D scans), "
+                                               "'clouds' (3D point clouds: Params.clouds()) or 'paper' "
                                                "(Params.paper()); flags override them.")),
         inspect.Parameter("quiet", inspect.Parameter.KEYWORD_ONLY, annotation=bool,
                           default=typer.Option(False, "--quiet", "-q", help="No progress bar.")),
@@ -496,7 +509,7 @@ def classify(**kwargs: Any) -> None:
 
       dynslam classify run.mcap -o run.labelled.mcap --scan-topic /scan
 
-      dynslam classify lidar.mcap -o lidar.labels.npz --preset clouds --cloud-players 2048
+      dynslam classify lidar.mcap -o lidar.labels.npz --cloud-players 2048   (clouds: preset clouds)
 
     Two labels per beam: [cyan]labels[/cyan] (1: moving within its window of scans) and
     [cyan]map_labels[/cyan] (1: not a permanent part of the world: moving now, or where other

@@ -8,6 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from mcap_ros2.writer import Writer as Ros2Writer
@@ -281,8 +282,6 @@ def scene3d():
 
 
 def _truth_of_players(scene, log):
-    from scipy.spatial import cKDTree
-
     pts, ok = log.players()
     return [np.where(ok[k], scene.truth[k][cKDTree(scene.clouds[k]).query(pts[k])[1]], -1) for k in range(log.n_scans)]
 
@@ -311,14 +310,26 @@ def test_3d_box_is_dynamic_with_kiss_icp_poses(scene3d, tmp_path):
     assert with_odom.log.pose_source == "odometry"
     np.testing.assert_allclose(with_odom.log.poses, scene3d.poses, atol=1e-9)
     out, npz = tmp_path / "lidar.out.mcap", tmp_path / "lidar.npz"
-    flags = ["-q", "--preset", "clouds", "--window", "4", "--cloud-players", "512"]
+    # no --preset: a point-cloud input gets the cloud preset (auto), and the run says so
+    flags = ["-q", "--window", "4", "--cloud-players", "512"]
     for target in (out, npz):
         res = runner.invoke(app, ["classify", str(odom), "-o", str(target), *flags])
         assert res.exit_code == 0, res.output
-    expect = read_labels(npz).labels
-    used = read_labels(npz).params  # --preset clouds, then --window on top of it
+        assert "preset 'clouds'" in res.output
+    written = read_labels(npz)
+    used = written.params  # the cloud preset, then --window on top of it
     assert used["delta0_m"] == Params.clouds().delta0_m and used["gate_radius_m"] == Params.clouds().gate_radius_m
     assert used["window"] == 4 and used["init_threshold"] == Params.clouds().init_threshold
+    # every input point has a label, scan by scan, in the input's order: its nearest player's
+    points = written.point_labels
+    assert [len(p) for p in points] == [len(c) for c in scene3d.clouds]
+    players, ok = with_odom.log.players()
+    for k in (0, 5):
+        nearest = cKDTree(players[k][ok[k]]).query(scene3d.clouds[k])[1]
+        np.testing.assert_array_equal(points[k], written.labels[k][ok[k]][nearest])
+    truth_pts = np.concatenate(scene3d.truth)
+    lab_pts = np.concatenate(points)
+    assert (lab_pts[truth_pts == 1] == 1).mean() > 0.8 and (lab_pts[truth_pts == 0] == 1).mean() < 0.05
     _, msgs = _messages(out)
     clouds = [d for t, _, d in msgs if t == "/points/labelled"]
     assert len(clouds) == log.n_scans
@@ -326,5 +337,5 @@ def test_3d_box_is_dynamic_with_kiss_icp_poses(scene3d, tmp_path):
         names = [f.name for f in msg.fields]
         assert names == ["x", "y", "z", "label"]
         rec = np.frombuffer(bytes(msg.data), np.dtype({"names": ["label"], "formats": ["i1"], "offsets": [12], "itemsize": msg.point_step}))
-        np.testing.assert_array_equal(rec["label"], expect[k][expect[k] >= 0])
-        np.testing.assert_allclose(cloud_xyz(msg), with_odom.log.players()[0][k][expect[k] >= 0], atol=1e-6)
+        np.testing.assert_array_equal(rec["label"], points[k])
+        np.testing.assert_allclose(cloud_xyz(msg), scene3d.clouds[k], atol=1e-6)

@@ -5,7 +5,13 @@
 permanent part of the world, -1 no return; ``stamps`` float64 (n_scans,); ``params`` a JSON string
 of the parameters used; ``poses`` float64 (n_scans, 3), where the run wrote them: the laser poses
 (x m, y m, theta rad) of the frame the labels were found in (pictures and maps line up in it).
-A file without ``map_labels`` or ``poses`` (map labels off, an older version) reads with None.
+For a point-cloud log, ``labels`` (and ``map_labels``) are the players' (n_scans, n_players), and
+every input point has a label too, ragged: ``point_labels`` int8 (total points,), the points of
+each input cloud in their order (-1: a point that was not read -- NaN, or outside the range
+limits), and ``point_offsets`` int64 (n_scans + 1,), scan k's points being
+``point_labels[point_offsets[k]:point_offsets[k + 1]]``.
+A file without ``map_labels``, ``poses`` or point labels (map labels off, 2D, an older version)
+reads with None.
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ class LabelsFile(NamedTuple):
     params: dict  # the parameters used
     map_labels: np.ndarray | None = None  # (n_scans, n_beams) int8, or None where the file has none
     poses: np.ndarray | None = None  # (n_scans, 3) float64 laser poses of the labels' frame, or None
+    point_labels: list | None = None  # clouds: per scan (m_k,) int8 labels of every input point, or None
 
 
 def _check_labels(labels: np.ndarray, name: str) -> None:
@@ -42,8 +49,10 @@ def _check_labels(labels: np.ndarray, name: str) -> None:
 
 
 def write_labels(path: str | Path, labels: np.ndarray, stamps: np.ndarray, params_json: str,
-                 map_labels: np.ndarray | None = None, poses: np.ndarray | None = None) -> None:
-    """Write the labels file atomically (with ``map_labels`` and ``poses`` where given)."""
+                 map_labels: np.ndarray | None = None, poses: np.ndarray | None = None,
+                 point_labels: list | None = None) -> None:
+    """Write the labels file atomically (with ``map_labels``, ``poses`` and ``point_labels``,
+    per scan (m_k,) int8, where given)."""
     labels = np.asarray(labels)
     _check_labels(labels, "labels")
     extra = {}
@@ -58,6 +67,15 @@ def write_labels(path: str | Path, labels: np.ndarray, stamps: np.ndarray, param
         if poses.shape != (labels.shape[0], 3) or not np.isfinite(poses).all():
             raise ValueError(f"poses must be finite (n_scans, 3) = ({labels.shape[0]}, 3), got {poses.shape}")
         extra["poses"] = poses
+    if point_labels is not None:
+        if len(point_labels) != labels.shape[0]:
+            raise ValueError(f"point_labels has {len(point_labels)} scans, labels {labels.shape[0]}")
+        values = np.concatenate([np.asarray(p, np.int8).ravel() for p in point_labels]) if point_labels else \
+            np.zeros(0, np.int8)
+        if not np.isin(values, (STATIC, DYNAMIC, NO_RETURN)).all():
+            raise ValueError("point_labels must be 0, 1 or -1")
+        extra["point_labels"] = values
+        extra["point_offsets"] = np.concatenate([[0], np.cumsum([np.size(p) for p in point_labels])]).astype(np.int64)
     with atomic_path(path, suffix=".npz") as tmp:
         np.savez_compressed(
             tmp,
@@ -96,6 +114,11 @@ def read_labels(path: str | Path) -> LabelsFile:
             labels, stamps, params = data["labels"], data["stamps"], data["params"]
             map_labels = data["map_labels"] if "map_labels" in data.files else None
             poses = data["poses"] if "poses" in data.files else None
+            has = ("point_labels" in data.files, "point_offsets" in data.files)
+            if has[0] != has[1]:
+                raise InputError(f"{path}: {'point_labels' if has[0] else 'point_offsets'} without "
+                                 f"{'point_offsets' if has[0] else 'point_labels'}; {expected}")
+            ragged = (data["point_labels"], data["point_offsets"]) if has[0] else None
     except InputError:
         raise
     except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error, KeyError,
@@ -126,6 +149,16 @@ def read_labels(path: str | Path) -> LabelsFile:
     if poses is not None and (poses.shape != (labels.shape[0], 3) or poses.dtype.kind != "f"
                               or not np.isfinite(poses).all()):
         raise InputError(f"{path}: poses must be finite floats ({labels.shape[0]}, 3); found {poses.dtype} {poses.shape}")
+    points = None
+    if ragged is not None:
+        values, offsets = ragged
+        n = labels.shape[0]
+        if (values.dtype != np.int8 or values.ndim != 1 or offsets.shape != (n + 1,) or offsets.dtype.kind not in "iu"
+                or offsets[0] != 0 or offsets[-1] != len(values) or np.any(np.diff(offsets) < 0)):
+            raise InputError(f"{path}: point_labels must be int8 (total,) with point_offsets ({n + 1},) rising from 0 "
+                             f"to the total; found {values.dtype} {values.shape} and {offsets.dtype} {offsets.shape}")
+        _check_values(path, values, "a point label", "0 static, 1 dynamic or -1 not read")
+        points = np.split(values, offsets[1:-1])
     if stamps.dtype.kind not in "fiu" or not np.all(np.isfinite(stamps)):
         raise InputError(f"{path}: stamps must be finite numbers")
     try:
@@ -135,4 +168,4 @@ def read_labels(path: str | Path) -> LabelsFile:
     if not isinstance(meta, dict):
         raise InputError(f"{path}: params must be a JSON object of parameter names and values")
     return LabelsFile(labels, stamps.astype(np.float64), meta, map_labels,
-                      None if poses is None else poses.astype(np.float64))
+                      None if poses is None else poses.astype(np.float64), points)

@@ -22,7 +22,8 @@ from ..log import LaserLog
 from .atomic import atomic_path
 from .mcap_read import DAMAGE, GEOMETRY_METADATA, Decoder, iter_raw, open_reader
 from .ros2_msgs import MSGDEFS
-from .ros_read import LASER_SCAN, NS, ODOMETRY, POINT_CLOUD2, TF_MESSAGE, CloudRead, ScanRead, brief, message_fields
+from .ros_read import (LASER_SCAN, NS, ODOMETRY, POINT_CLOUD2, TF_MESSAGE, CloudRead, ScanRead, brief, cloud_xyz,
+                       message_fields)
 
 __all__ = ["write_mcap_log", "write_labelled_copy", "write_mcap_clouds", "STATIC_TOPIC", "DYNAMIC_TOPIC",
            "PERMANENT_TOPIC", "TRANSIENT_TOPIC", "LABELLED_SUFFIX"]
@@ -173,7 +174,8 @@ def _labelled_scans(msg, *label_rows: np.ndarray) -> list[dict]:
 
 
 def _labelled_cloud(msg, points: np.ndarray, labels: np.ndarray) -> dict:
-    """A PointCloud2 of ``points`` (n, 3) float32 with an int8 ``label`` field (16-byte points)."""
+    """A PointCloud2 of ``points`` (n, 3) float32 with an int8 ``label`` field (16-byte points);
+    dense unless a point is NaN or infinite."""
     rec = np.zeros(len(points), np.dtype({"names": ["x", "y", "z", "label"], "formats": ["<f4", "<f4", "<f4", "i1"], "offsets": [0, 4, 8, 12], "itemsize": 16}))
     rec["x"], rec["y"], rec["z"], rec["label"] = points[:, 0], points[:, 1], points[:, 2], labels
     fields = [{"name": n, "offset": o, "datatype": 7, "count": 1} for n, o in (("x", 0), ("y", 4), ("z", 8))]
@@ -181,7 +183,7 @@ def _labelled_cloud(msg, points: np.ndarray, labels: np.ndarray) -> dict:
     return {
         "header": _as_dict(msg.header), "height": 1, "width": len(points), "fields": fields,
         "is_bigendian": False, "point_step": 16, "row_step": 16 * len(points),
-        "data": rec.tobytes(), "is_dense": True,
+        "data": rec.tobytes(), "is_dense": bool(np.isfinite(points).all()),
     }
 
 
@@ -193,6 +195,7 @@ def write_labelled_copy(
     *,
     map_labels: np.ndarray | None = None,
     params_json: str | None = None,
+    point_labels: list | None = None,
 ) -> None:
     """Copy the MCAP ``src`` to ``dst`` message by message (log-time order, every schema,
     channel, attachment and metadata record) and add the labels.
@@ -201,8 +204,10 @@ def write_labelled_copy(
     classified scan, a copy on /scan/static with only its static beams and one on /scan/dynamic
     with only its dynamic beams (the other beams +inf), at the same log time; with ``map_labels``
     also /scan/permanent and /scan/transient (the map labels 0 and 1). For clouds (a
-    :class:`CloudRead`, labels (n_scans, n_players)): a PointCloud2 of the players with a
-    ``label`` field (0 static, 1 dynamic) on ``<topic>/labelled``.
+    :class:`CloudRead`, labels (n_scans, n_players)): a PointCloud2 on ``<topic>/labelled``
+    with a ``label`` field (0 static, 1 dynamic): every point of the input cloud in its order
+    with ``point_labels`` (per scan (m_all,) int8, -1 for points not read), or without them
+    the players only.
     """
     from mcap_ros2._dynamic import serialize_dynamic
 
@@ -251,7 +256,10 @@ def write_labelled_copy(
                 continue  # a scan outside the odometry's span: not classified
             msg = decode(sch, channel, message)
             with message_fields(src, channel.topic, message.log_time):
-                if is_cloud:
+                if is_cloud and point_labels is not None:
+                    every = cloud_xyz(msg, src, every=True).astype(np.float32)
+                    extra = [_labelled_cloud(msg, every, point_labels[k])]
+                elif is_cloud:
                     pts, ok = read.log.players()
                     extra = [_labelled_cloud(msg, pts[k][ok[k]], labels[k][ok[k]])]
                 else:

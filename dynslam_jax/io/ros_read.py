@@ -485,6 +485,8 @@ class CloudMessages:
       ordinals: (n,) index of each cloud among the topic's messages (log-time order).
       frame_id: the clouds' frame.
       source: the file, for messages.
+      kept: each cloud's (m_all,) bool mask over the message's points, in their order: which
+        of them are in ``clouds`` (finite, within the range limits).
     """
 
     clouds: list[np.ndarray]
@@ -495,6 +497,7 @@ class CloudMessages:
     ordinals: np.ndarray
     frame_id: str
     source: str
+    kept: list[np.ndarray] | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -505,10 +508,13 @@ class CloudRead:
     topic: str
     ordinals: np.ndarray  # (n_scans,) index of each cloud among the topic's messages
     frame_id: str
+    clouds: list | None = None  # per scan (m_k, 3) float64 the points read (CloudMessages.clouds)
+    kept: list | None = None  # per scan (m_all,) bool: which of the message's points were read
 
 
-def cloud_xyz(msg, path: Path | str = "<message>", where: str = "") -> np.ndarray:
-    """(m, 3) float64 finite x, y, z points of a decoded PointCloud2 message."""
+def cloud_xyz(msg, path: Path | str = "<message>", where: str = "", *, every: bool = False) -> np.ndarray:
+    """(m, 3) float64 finite x, y, z points of a decoded PointCloud2 message (``every``: all
+    of its points in their order, NaN and infinite ones too)."""
     fields = {f.name: f for f in msg.fields}
     missing = [n for n in "xyz" if n not in fields]
     if missing:
@@ -533,7 +539,7 @@ def cloud_xyz(msg, path: Path | str = "<message>", where: str = "") -> np.ndarra
     rows = [np.frombuffer(data, dtype, count=width, offset=r * row) for r in range(height)]
     pts = np.concatenate(rows)
     xyz = np.stack([pts["x"], pts["y"], pts["z"]], axis=1).astype(np.float64)
-    return xyz[np.all(np.isfinite(xyz), axis=1)]
+    return xyz if every else xyz[np.all(np.isfinite(xyz), axis=1)]
 
 
 def read_clouds(
@@ -550,12 +556,15 @@ def read_clouds(
     topic = pick_topic(src, cloud_topic, (POINT_CLOUD2,), "cloud-topic")
     if topic is None:
         raise LogFormatError(path, f"no {POINT_CLOUD2} topic; the file has: {src.catalog.listing()}")
-    stamps, clouds, frame = [], [], None
+    stamps, clouds, kept, frame = [], [], [], None
     for k, (_, log_time, msg) in enumerate(src.decoded([topic])):
         with message_fields(path, topic, log_time):
-            xyz = cloud_xyz(msg, path, f"{topic} message {k + 1}: ")
-            rng = np.linalg.norm(xyz, axis=1)
-            clouds.append(xyz[(rng > min_range_m) & (rng < max_range_m)])
+            xyz = cloud_xyz(msg, path, f"{topic} message {k + 1}: ", every=True)
+            with np.errstate(invalid="ignore"):
+                rng = np.linalg.norm(xyz, axis=1)
+                keep = np.all(np.isfinite(xyz), axis=1) & (rng > min_range_m) & (rng < max_range_m)
+            clouds.append(xyz[keep])
+            kept.append(keep)
             stamps.append(_stamp(msg.header, log_time))
             frame = frame if frame is not None else _frame(msg.header.frame_id)
     if not clouds:
@@ -573,5 +582,5 @@ def read_clouds(
         pose_source = odo.kind
     return CloudMessages(
         clouds=[clouds[i] for i in order], stamps=stamps_a[order], poses=poses, pose_source=pose_source,
-        topic=topic, ordinals=order, frame_id=frame or "", source=str(path),
+        topic=topic, ordinals=order, frame_id=frame or "", source=str(path), kept=[kept[i] for i in order],
     )
