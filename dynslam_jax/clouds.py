@@ -118,7 +118,8 @@ def ring_table(clouds: list[np.ndarray], rings: list[np.ndarray] | None = None, 
     clouds: the median elevation of each ring index where the clouds carry one (``rings``,
     e.g. a PointCloud2 ``ring`` field), else the clusters of the points' elevations (gaps
     wider than 0.15 degrees separate rings: a spinning lidar's lasers have fixed elevations).
-    More than :data:`MAX_RINGS` clusters: even bins of 0.5 degrees over the elevations seen.
+    More than :data:`MAX_RINGS` clusters, or a cluster wider than 0.3 degrees (elevations
+    spread evenly, not in rings): even bins of 0.5 degrees over the elevations seen.
     """
     pts = [np.asarray(c, np.float64) for c in clouds[:sample] if len(c)]
     if not pts:
@@ -131,11 +132,15 @@ def ring_table(clouds: list[np.ndarray], rings: list[np.ndarray] | None = None, 
         return np.sort(table)
     el = np.sort(el)
     cuts = np.flatnonzero(np.diff(el) > _RING_GAP_RAD) + 1
-    if len(cuts) + 1 > MAX_RINGS:
+    parts = np.split(el, cuts)
+    # a ring is narrow (its 5-95 % of elevations within 2 gaps); elevations spread evenly form
+    # a few wide clusters instead
+    wide = max(np.quantile(p, 0.95) - np.quantile(p, 0.05) for p in parts) > 2 * _RING_GAP_RAD
+    if len(parts) > MAX_RINGS or wide:
         lo, hi = el[0], el[-1]
         n = max(1, int(np.ceil((hi - lo) / FALLBACK_BIN_RAD)))
         return lo + (np.arange(n) + 0.5) * (hi - lo) / n
-    return np.array([np.median(part) for part in np.split(el, cuts)])
+    return np.array([np.median(part) for part in parts])
 
 
 def ring_layout(clouds: list[np.ndarray], rings: list[np.ndarray] | None = None) -> RingLayout:
@@ -162,8 +167,8 @@ def _columns_of(points: np.ndarray, columns: int) -> np.ndarray:
     return np.floor((az + np.pi) * (columns / (2 * np.pi)) + 0.5).astype(np.int64) % columns
 
 
-def range_image(points: np.ndarray, layout: RingLayout, *, plane_tol_m: float = 0.03,
-                plane_tol_per_range: float = 0.01) -> np.ndarray:
+def range_image(points: np.ndarray, layout: RingLayout, *, plane_tol_m: float = 0.05,
+                plane_tol_per_range: float = 0.002) -> np.ndarray:
     """(H, W, 8) float32 cells of one cloud (see :class:`~dynslam_jax.log.RangeImages`).
 
     Each point goes to its nearest ring (by elevation) and azimuth column; where several

@@ -12,7 +12,8 @@ around it:
   where it was, which the distance to the nearest sample is not (a ring's footprint slides
   over a floor by the distance travelled);
 * **visibility**: a companion whose return at the player's direction lies clearly in front
-  of it cannot see it (occlusion), nor one whose rings do not reach its elevation; one that
+  of it (and no surface near it) cannot see it (occlusion), nor one whose rings do not reach
+  its elevation; one that
   looks through where the player was (a return behind it, or none) and finds no surface near
   is evidence of motion: the distance is +inf, which saturates at the gate.
 
@@ -78,7 +79,9 @@ def image_lookup(qc: jnp.ndarray, flat: jnp.ndarray, scan, elevations: jnp.ndarr
             best = jnp.minimum(best, jnp.where(ok, d, jnp.inf))
             if di == 0 and abs(dj) <= 1:
                 near = jnp.minimum(near, jnp.where(ok, jnp.sqrt(jnp.sum(p * p, axis=-1)), jnp.inf))
-    occluded = near < rho - occlusion_margin_m
+    # a return in front hides the point unless the point lies on a surface there: between two
+    # rings that graze a floor, the nearer ring's return is the floor itself, in front of it
+    occluded = (near < rho - occlusion_margin_m) & (best > occlusion_margin_m)
     return best, in_fov & ~occluded
 
 

@@ -414,17 +414,17 @@ def _path_distance(p: np.ndarray, path: np.ndarray) -> np.ndarray:
 
 
 def _walk(rng: np.random.Generator, start: np.ndarray, stamps: np.ndarray, speed: float,
-          pick_next: Callable[[np.ndarray], np.ndarray], *, wait_s: float = 0.0,
+          pick_next: Callable[[np.ndarray, float, float], np.ndarray], *, wait_s: float = 0.0,
           pause_prob: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
     """Positions (n, 2) and speeds (n,) at ``stamps`` of a walk from ``start``: still for
-    ``wait_s``, then straight legs at ``speed`` to the points ``pick_next`` gives, each
-    followed by a pause (0.5-2 s) with probability ``pause_prob``."""
+    ``wait_s``, then straight legs at ``speed`` to the points ``pick_next(point, time_s,
+    speed)`` gives, each followed by a pause (0.5-2 s) with probability ``pause_prob``."""
     times, points = [0.0], [np.asarray(start, np.float64)]
     if wait_s > 0:
         times.append(wait_s), points.append(points[-1])
     end = float(stamps[-1]) + 1.0
     while times[-1] < end:
-        nxt = pick_next(points[-1])
+        nxt = pick_next(points[-1], times[-1], speed)
         length = float(np.linalg.norm(nxt - points[-1]))
         times.append(times[-1] + max(length, 1e-3) / speed), points.append(nxt)
         if rng.random() < pause_prob:
@@ -517,14 +517,26 @@ def _indoor(rng: np.random.Generator, stamps: np.ndarray, sensor: RingSensor, *,
         return p
 
     def picker(radius: float):
-        def pick(p: np.ndarray) -> np.ndarray:
-            for _try in range(50):
+        """Legs to free points, clear of obstacles and of the sensor while it passes."""
+        def pick(p: np.ndarray, t0: float, speed: float) -> np.ndarray:
+            best, best_gap = p, -np.inf
+            for _try in range(60):
                 q = free_point(radius)
-                length = np.linalg.norm(q - p)
+                length = float(np.linalg.norm(q - p))
                 u = np.linspace(0, 1, max(int(length / 0.25), 2))[:, None]
-                if length > 2.0 and _clearance(p + u * (q - p), obs).min() > radius + 0.05:
+                if length < 2.0 or _clearance(p + u * (q - p), obs).min() <= radius + 0.05:
+                    continue
+                t = np.arange(t0, min(t0 + length / speed, float(stamps[-1])) + 1e-9, 0.05)
+                gap = np.inf
+                if len(t):
+                    walker = p + np.clip((t - t0) * speed / length, 0, 1)[:, None] * (q - p)
+                    sensor_xy = np.c_[np.interp(t, stamps, xy[:, 0]), np.interp(t, stamps, xy[:, 1])]
+                    gap = float(np.linalg.norm(walker - sensor_xy, axis=1).min()) - radius
+                if gap > 0.8:
                     return q
-            return q
+                if gap > best_gap:
+                    best, best_gap = q, gap
+            return best
         return pick
 
     movers = _empty_movers(n)
@@ -675,7 +687,7 @@ def street_layout(rng: np.random.Generator, stamps: np.ndarray, sensor: RingSens
         start = np.array([rng.uniform(-10, x_s[-1] + 20), y])
         r = rng.uniform(0.2, 0.3)
         xy_w, v_w = _walk(rng, start, stamps, rng.uniform(0.5, 1.5),
-                          lambda p: p + [heading * rng.uniform(5, 20), 0.0], pause_prob=0.2)
+                          lambda p, t, v: p + [heading * rng.uniform(5, 20), 0.0], pause_prob=0.2)
         w_xy.append(xy_w), w_v.append(v_w), w_r.append(r), w_h.append(rng.uniform(1.6, 1.9))
     movers.update(walker_xy=np.stack(w_xy, axis=1), walker_speed=np.stack(w_v, axis=1), walker_r=np.array(w_r),
                   walker_h=np.array(w_h), walker_code=np.full(len(w_r), WALKER, np.int8))

@@ -1,0 +1,147 @@
+"""3D clouds: range images, the projective (point-to-plane) association, per-point labels."""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from dynslam_jax import CloudLog, InputError, Params, read_labels
+from dynslam_jax.clouds import RingLayout, point_labels, range_image, range_images, ring_layout, ring_table, scan_points
+from dynslam_jax.core.range_image import image_lookup
+from dynslam_jax.io.labels import write_labels
+from dynslam_jax.pipeline import classify_cloud_log
+from dynslam_jax.sim import box_scene_3d
+from dynslam_jax.sim.scene3d import cast_boxes
+
+ELEV = np.deg2rad(np.linspace(-15.0, 15.0, 16))
+
+
+def _room_cloud(origin=(0.0, 0.0, 0.7), azimuths=900):
+    """One 16-ring scan of an empty 20 x 20 x 3 m room, sensor frame (axes aligned)."""
+    az = np.linspace(-np.pi, np.pi, azimuths, endpoint=False)
+    e, a = np.meshgrid(ELEV, az, indexing="ij")
+    dirs = np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], -1).reshape(-1, 3)
+    o = np.asarray(origin, float)
+    d = cast_boxes(o, dirs, np.array([[-10.0, -10.0, 0.0]]), np.array([[10.0, 10.0, 3.0]]), inside=True)
+    return dirs * d[:, None]
+
+
+def test_ring_table_finds_the_sensor_rings():
+    cloud = _room_cloud()
+    np.testing.assert_allclose(ring_table([cloud]), ELEV, atol=1e-9)
+    # with a ring index per point (a PointCloud2 ring field) the table is the same
+    rings = np.repeat(np.arange(16), 900)
+    np.testing.assert_allclose(ring_table([cloud], [rings]), ELEV, atol=1e-9)
+    layout = ring_layout([cloud])
+    assert layout.columns >= 900 and layout.columns % 8 == 0
+    # a cloud without rings (uniform random elevations) falls back to even 0.5 degree bins
+    rng = np.random.default_rng(0)
+    blob = rng.normal(size=(20000, 3))
+    table = ring_table([blob])
+    assert 100 < len(table) <= 400 and np.all(np.diff(table) > 0)
+
+
+def test_range_image_planes_and_corners():
+    cloud = _room_cloud()
+    layout = ring_layout([cloud])
+    cells = range_image(cloud, layout)
+    kind, normal, pts = cells[..., 7], cells[..., 3:6], cells[..., :3]
+    assert (kind > 0).sum() == len(cloud)  # one return per cell: nothing lost
+    floor = (kind == 2) & (np.abs(pts[..., 2] + 0.7) < 1e-6)
+    assert floor.sum() > 0.9 * (np.abs(pts[..., 2] + 0.7) < 1e-6).sum()
+    nz = np.abs(normal[floor][:, 2])
+    assert np.quantile(nz, 0.9) > 1 - 1e-6 and nz.min() > 0.999  # a few patches near walls tilt < 3 degrees
+    # cells whose patch spans the floor and a wall are no plane
+    corner = (kind > 0) & (np.abs(pts[..., 2] + 0.7) < 1e-6) & (np.max(np.abs(pts[..., :2]), axis=-1) > 9.9)
+    assert corner.any() and not (kind[corner] == 2).any()
+    # where two points land in one cell, the nearer is kept
+    pair = np.array([[5.0, 0.0, 0.0], [6.0, 0.0, 0.0]])
+    one = range_image(pair, RingLayout(np.array([0.0]), 64))
+    assert (one[..., 7] > 0).sum() == 1 and one[..., 0].max() == 5.0
+
+
+def test_point_to_plane_keeps_a_floor_still_and_sees_through_a_gone_point():
+    """The floor seen by a companion 0.5 m ahead, sampled at other places: a reference floor
+    point is on its plane (its nearest companion sample is tens of centimetres away); a point
+    where the companion looks through to a wall is far from every surface; a point behind the
+    wall is hidden."""
+    ref_cloud = _room_cloud()
+    comp_cloud = _room_cloud(origin=(0.5, 0.0, 0.7))
+    layout = ring_layout([ref_cloud])
+    cells = range_image(comp_cloud, layout)
+    flat = jnp.asarray(cells.reshape(-1, 8))
+    elev = jnp.asarray(layout.elevations_rad, jnp.float32)
+    floor_ref = ref_cloud[(np.abs(ref_cloud[:, 2] + 0.7) < 1e-6) & (np.linalg.norm(ref_cloud[:, :2], axis=1) < 6)]
+    qc = floor_ref - np.array([0.5, 0.0, 0.0])  # the same points in the companion's frame
+    nearest = cKDTree(comp_cloud).query(qc)[0]
+    assert np.median(nearest) > 0.1  # point to point: the footprint slid
+    dist, visible = image_lookup(jnp.asarray(qc, jnp.float32), flat, 0, elev, columns=layout.columns, search_cols=3,
+                                 occlusion_margin_m=0.3)
+    dist, visible = np.asarray(dist), np.asarray(visible)
+    assert np.quantile(dist[visible], 0.95) < 0.01
+    # the floor points the companion cannot see are those below its lowest ring (half a gap)
+    low = np.arctan2(qc[:, 2], np.hypot(qc[:, 0], qc[:, 1])) < ELEV[0] - np.deg2rad(1.0)
+    np.testing.assert_array_equal(~visible, low)
+    q = np.array([[4.0, 0.0, 0.3], [12.0, 0.0, 0.3]], np.float32)  # in the open; behind the wall (x = 9.5)
+    dist, visible = image_lookup(jnp.asarray(q), flat, 0, elev, columns=layout.columns, search_cols=3,
+                                 occlusion_margin_m=0.3)
+    assert bool(visible[0]) and float(dist[0]) > 1.0
+    assert not bool(visible[1])
+
+
+@pytest.fixture(scope="module")
+def floor_scene():
+    sc = box_scene_3d(n_scans=16, sensor_speed_mps=1.0, rings=16, azimuths=900)
+    pts, valid = zip(*(scan_points(c, 512, 4, seed=k) for k, c in enumerate(sc.clouds)))
+    log = CloudLog(np.stack(pts), np.stack(valid), sc.poses, sc.stamps, 512, "true",
+                   images=range_images(sc.clouds, ring_layout(sc.clouds)))
+    ok = log.valid[:, :512]
+    truth = np.array([sc.truth[k][cKDTree(sc.clouds[k]).query(log.points_m[k, :512])[1]] for k in range(16)])
+    world_z = np.einsum("kij,knj->kni", sc.poses[:, :3, :3], log.points_m[:, :512].astype(float)) + sc.poses[:, None, :3, 3]
+    floor = ok & (np.abs(world_z[..., 2]) < 0.05) & (truth == 0)
+    return log, ok, truth, floor
+
+
+def test_projective_association_keeps_the_floor_static(floor_scene):
+    """On a scene with a floor, the point-to-plane association leaves it static and catches
+    the box; the nearest-point association (the paper's) calls much of the floor dynamic.
+    (Measuring the projective association point to point instead of along the plane's normal
+    labels about a third of the floor dynamic here, and fails this test.)"""
+    log, ok, truth, floor = floor_scene
+    params = Params.clouds(window=8)
+    lab = classify_cloud_log(log, params).labels
+    assert (lab[floor] == 1).mean() < 0.01
+    assert (lab[ok & (truth == 0)] == 0).mean() > 0.99
+    assert (lab[ok & (truth == 1)] == 1).mean() > 0.6
+    near = classify_cloud_log(log, params.replace(association="nearest")).labels
+    assert (near[floor] == 1).mean() > 0.2
+
+
+def test_point_labels_follow_the_nearest_player():
+    players = np.array([[0.0, 0, 0], [10.0, 0, 0], [20.0, 0, 0]])
+    labels = np.array([0, 1, -1], np.int8)
+    pts = np.array([[1.0, 0, 0], [9.0, 0, 0], [19.0, 0, 0]])
+    np.testing.assert_array_equal(point_labels(pts, players, labels), [0, 1, 1])  # -1 players unused
+    np.testing.assert_array_equal(point_labels(pts, players, np.full(3, -1, np.int8)), [-1, -1, -1])
+
+
+def test_point_labels_in_the_labels_file(tmp_path):
+    labels = np.zeros((2, 4), np.int8)
+    points = [np.array([0, 1, -1], np.int8), np.array([1], np.int8)]
+    path = tmp_path / "a.npz"
+    write_labels(path, labels, np.arange(2.0), "{}", point_labels=points)
+    back = read_labels(path).point_labels
+    assert len(back) == 2 and all(np.array_equal(a, b) for a, b in zip(back, points))
+    assert read_labels(path).point_labels[1].dtype == np.int8
+    # a file whose offsets do not add up is refused with one line naming it
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, labels=labels, stamps=np.arange(2.0), params=np.array("{}"), point_labels=np.zeros(3, np.int8),
+             point_offsets=np.array([0, 2, 5]))
+    with pytest.raises(InputError, match="bad.npz: point_labels"):
+        read_labels(bad)
+    half = tmp_path / "half.npz"
+    np.savez(half, labels=labels, stamps=np.arange(2.0), params=np.array("{}"), point_labels=np.zeros(3, np.int8))
+    with pytest.raises(InputError, match="half.npz: point_labels without point_offsets"):
+        read_labels(half)
