@@ -77,7 +77,8 @@ def downsample_to(points: np.ndarray, n: int, rng: np.random.Generator) -> np.nd
 def scan_points(points: np.ndarray, n_players: int, match_factor: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """One scan's fixed-size point set: ``n_players`` players, then ``match_factor * n_players``
     association candidates (a denser downsampling, so a static player finds a close match in
-    another scan), padded with invalid points where the cloud is smaller.
+    another scan; 0 for none: the projective association measures against the range images),
+    padded with invalid points where the cloud is smaller.
 
     Returns:
       (n_players * (1 + match_factor), 3) float32 points and their validity (bool).
@@ -87,7 +88,7 @@ def scan_points(points: np.ndarray, n_players: int, match_factor: int, seed: int
     out = np.zeros((n_players + n_cand, 3), np.float32)
     valid = np.zeros(n_players + n_cand, bool)
     players = downsample_to(points, n_players, rng)
-    cands = downsample_to(points, n_cand, rng)
+    cands = downsample_to(points, n_cand, rng) if n_cand else np.zeros((0, 3))
     out[: len(players)], valid[: len(players)] = players, True
     out[n_players : n_players + len(cands)], valid[n_players : n_players + len(cands)] = cands, True
     return out, valid
@@ -302,7 +303,7 @@ def cloud_log(
         pose_source = "kiss-icp"
     pts, valid = zip(*(scan_points(c, n_players, match_factor, seed=int(i))
                        for c, i in zip(messages.clouds, messages.ordinals)))
-    images = range_images(messages.clouds, ring_layout(messages.clouds)) if images else None
+    images = range_images(messages.clouds, ring_layout(messages.clouds, messages.rings)) if images else None
     return CloudLog(
         points_m=np.stack(pts), valid=np.stack(valid), poses=poses, stamps=messages.stamps,
         n_players=n_players, pose_source=pose_source, source=messages.source, images=images,

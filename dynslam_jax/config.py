@@ -73,7 +73,8 @@ class Params:
     cloud_match_factor: int = _field(
         4,
         "each 3D scan also keeps this many times cloud_players points (a finer downsampling) as "
-        "association candidates, so that a static player finds a close match",
+        "association candidates, so that a static player finds a close match (association "
+        "'nearest' only; 'projective' measures against each cloud's range image)",
         static=True,
     )
     icp_voxel_m: float = _field(
@@ -100,7 +101,8 @@ class Params:
         "projective",
         "'nearest': the paper's nearest endpoint in the companion scan; 'projective': "
         "point-to-line distance to the companion beams around the point's bearing, with "
-        "visibility (field of view, occlusion) and saturation at the gate",
+        "visibility (field of view, occlusion) and saturation at the gate (3D clouds: "
+        "point-to-plane against the companion's range image, search_beams columns either side)",
         static=True,
         choices=("nearest", "projective"),
     )

@@ -145,3 +145,27 @@ def test_point_labels_in_the_labels_file(tmp_path):
     np.savez(half, labels=labels, stamps=np.arange(2.0), params=np.array("{}"), point_labels=np.zeros(3, np.int8))
     with pytest.raises(InputError, match="half.npz: point_labels without point_offsets"):
         read_labels(half)
+
+
+def test_ring_field_gives_the_ring_table(tmp_path):
+    """Where the elevations do not fall into narrow rings (lasers mounted off the centre smear
+    them), clustering cannot find the rings; a PointCloud2 ``ring`` field gives one row each."""
+    from dynslam_jax.batch import read_cloud_log
+    from dynslam_jax.io.mcap import write_mcap_clouds
+
+    rng = np.random.default_rng(0)
+    clouds, rings = [], []
+    for k in range(12):
+        c = _room_cloud(origin=(0.2 * k, 0.0, 0.7))
+        ring = np.repeat(np.arange(16), 900)
+        c = c + np.c_[np.zeros((len(c), 2)), rng.normal(0.0, 0.1, len(c))]  # smeared elevations
+        clouds.append(c)
+        rings.append(ring)
+    poses = np.tile(np.eye(4), (12, 1, 1))
+    poses[:, 0, 3] = 0.2 * np.arange(12)
+    assert len(ring_table(clouds)) > 16  # the elevations alone: even bins
+    path = tmp_path / "rings.mcap"
+    write_mcap_clouds(clouds, np.arange(12) * 0.1, path, poses=poses, rings=rings)
+    log = read_cloud_log(path, Params.clouds(cloud_players=256)).log
+    assert log.images.elevations_rad.shape == (16,)
+    np.testing.assert_allclose(log.images.elevations_rad, ELEV, atol=np.deg2rad(0.5))

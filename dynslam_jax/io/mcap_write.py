@@ -286,8 +286,10 @@ def write_mcap_clouds(
     topic: str = "/points",
     frame_id: str = "lidar",
     odom_frame: str = "odom",
+    rings: list[np.ndarray] | None = None,
 ) -> None:
-    """Write point clouds (each (m_k, 3), sensor frame) as PointCloud2 (x, y, z float32) on
+    """Write point clouds (each (m_k, 3), sensor frame) as PointCloud2 (x, y, z float32, and
+    with ``rings`` a uint16 ``ring`` field, as Velodyne and Ouster drivers write) on
     ``topic``; with ``poses`` (n, 4, 4), the sensor poses as Odometry on /odom too."""
     from mcap_ros2.writer import Writer as Ros2Writer
 
@@ -298,10 +300,19 @@ def write_mcap_clouds(
         pc2 = w.register_msgdef(POINT_CLOUD2, MSGDEFS[POINT_CLOUD2])
         odom_schema = w.register_msgdef(ODOMETRY, MSGDEFS[ODOMETRY]) if poses is not None else None
         fields = [{"name": n, "offset": 4 * i, "datatype": 7, "count": 1} for i, n in enumerate("xyz")]
+        step = 12
+        if rings is not None:
+            fields.append({"name": "ring", "offset": 12, "datatype": 4, "count": 1})
+            step = 16
         for k, cloud in enumerate(clouds):
             t = int(ns[k])
             stamp = {"sec": t // _NS, "nanosec": t % _NS}
             pts = np.ascontiguousarray(cloud, dtype="<f4")
+            if rings is not None:
+                rec = np.zeros(len(pts), np.dtype({"names": ["p", "ring"], "formats": [("<f4", 3), "<u2"],
+                                                   "offsets": [0, 12], "itemsize": 16}))
+                rec["p"], rec["ring"] = pts, rings[k]
+                pts = rec
             if poses is not None:
                 q = tf.matrix_to_quat(poses[k, :3, :3])
                 p = poses[k, :3, 3]
@@ -314,7 +325,7 @@ def write_mcap_clouds(
                 }, log_time=t)
             w.write_message(topic, pc2, {
                 "header": {"stamp": stamp, "frame_id": frame_id}, "height": 1, "width": len(pts),
-                "fields": fields, "is_bigendian": False, "point_step": 12, "row_step": 12 * len(pts),
+                "fields": fields, "is_bigendian": False, "point_step": step, "row_step": step * len(pts),
                 "data": pts.tobytes(), "is_dense": True,
             }, log_time=t)
         w.finish()

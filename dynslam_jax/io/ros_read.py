@@ -498,6 +498,7 @@ class CloudMessages:
     frame_id: str
     source: str
     kept: list[np.ndarray] | None = None
+    rings: list[np.ndarray] | None = None  # each cloud's (m_k,) ring index, where every message has a ring field
 
 
 @dataclasses.dataclass(frozen=True)
@@ -542,6 +543,25 @@ def cloud_xyz(msg, path: Path | str = "<message>", where: str = "", *, every: bo
     return xyz if every else xyz[np.all(np.isfinite(xyz), axis=1)]
 
 
+def cloud_rings(msg) -> np.ndarray | None:
+    """(m,) int64 ``ring`` field of a decoded PointCloud2 (every point, in order), or None
+    where it has none (or the field is not an integer)."""
+    fields = {f.name: f for f in msg.fields}
+    f = fields.get("ring")
+    dt = POINTFIELD_DTYPES.get(int(f.datatype)) if f is not None else None
+    if dt is None or dt[0] not in "iu" or int(msg.width) * int(msg.height) == 0:
+        return None
+    end = ">" if msg.is_bigendian else "<"
+    step, width, height = int(msg.point_step), int(msg.width), int(msg.height)
+    row = int(msg.row_step) or step * width
+    data = bytes(msg.data)
+    if len(data) < row * (height - 1) + step * width:
+        return None
+    dtype = np.dtype({"names": ["ring"], "formats": [end + dt], "offsets": [int(f.offset)], "itemsize": step})
+    return np.concatenate([np.frombuffer(data, dtype, count=width, offset=r * row)["ring"] for r in range(height)]
+                          ).astype(np.int64)
+
+
 def read_clouds(
     src: Source,
     *,
@@ -556,7 +576,7 @@ def read_clouds(
     topic = pick_topic(src, cloud_topic, (POINT_CLOUD2,), "cloud-topic")
     if topic is None:
         raise LogFormatError(path, f"no {POINT_CLOUD2} topic; the file has: {src.catalog.listing()}")
-    stamps, clouds, kept, frame = [], [], [], None
+    stamps, clouds, kept, rings, frame = [], [], [], [], None
     for k, (_, log_time, msg) in enumerate(src.decoded([topic])):
         with message_fields(path, topic, log_time):
             xyz = cloud_xyz(msg, path, f"{topic} message {k + 1}: ", every=True)
@@ -565,6 +585,8 @@ def read_clouds(
                 keep = np.all(np.isfinite(xyz), axis=1) & (rng > min_range_m) & (rng < max_range_m)
             clouds.append(xyz[keep])
             kept.append(keep)
+            ring = cloud_rings(msg)
+            rings.append(None if ring is None else ring[keep])
             stamps.append(_stamp(msg.header, log_time))
             frame = frame if frame is not None else _frame(msg.header.frame_id)
     if not clouds:
@@ -583,4 +605,5 @@ def read_clouds(
     return CloudMessages(
         clouds=[clouds[i] for i in order], stamps=stamps_a[order], poses=poses, pose_source=pose_source,
         topic=topic, ordinals=order, frame_id=frame or "", source=str(path), kept=[kept[i] for i in order],
+        rings=None if any(r is None for r in rings) else [rings[i] for i in order],
     )
