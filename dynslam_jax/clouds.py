@@ -22,9 +22,10 @@ __all__ = ["voxel_centroids", "downsample_to", "scan_points", "kiss_icp_poses", 
            "RingLayout", "ring_layout", "range_image", "range_images", "point_labels"]
 
 
-def _voxel_keys(points: np.ndarray, voxel_m: float) -> np.ndarray:
-    """(n,) int64 voxel index of each point (one integer: 1D unique is ~10x faster than rows)."""
-    cell = np.floor((points - points.min(axis=0)) / voxel_m).astype(np.int64)
+def _voxel_keys(points: np.ndarray, voxel_m: float, *, shifted: bool = False) -> np.ndarray:
+    """(n,) int64 voxel index of each point (one integer: 1D unique is ~10x faster than rows);
+    ``shifted``: the points' minimum is already 0."""
+    cell = np.floor((points if shifted else points - points.min(axis=0)) / voxel_m).astype(np.int64)
     dims = cell.max(axis=0) + 1
     return cell[:, 0] + dims[0] * (cell[:, 1] + dims[1] * cell[:, 2])
 
@@ -38,7 +39,7 @@ def voxel_centroids(points: np.ndarray, voxel_m: float) -> np.ndarray:
 
 
 def _n_voxels(points: np.ndarray, voxel_m: float) -> int:
-    return len(np.unique(_voxel_keys(points, voxel_m)))
+    return len(np.unique(_voxel_keys(points, voxel_m, shifted=True)))
 
 
 def downsample_to(points: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -58,15 +59,21 @@ def downsample_to(points: np.ndarray, n: int, rng: np.random.Generator) -> np.nd
     if len(points) <= n:
         return points[rng.permutation(len(points))]
     extent = float(np.max(np.ptp(points, axis=0)))
-    # Bisect between a grid so fine that (almost) every point has its own voxel and one voxel;
-    # the finest grid has at most 1e6 cells a side, so the keys fit in int64.
+    shifted = points - points.min(axis=0)
+    # Bisect (in log space) between a grid so fine that (almost) every point has its own voxel
+    # and one voxel; the finest grid has at most 1e6 cells a side, so the keys fit in int64.
+    # A surface of side E holds about (E / v)^2 voxels of side v: n voxels at v ~ E / sqrt(n),
+    # so the search starts from [E / (4 n), E] where that grid has enough voxels.
     lo, hi = max(1e-4, extent / 1e6), max(extent, 1e-3)
-    if _n_voxels(points, lo) < n:
+    start = max(lo, extent / (4.0 * n))
+    if _n_voxels(shifted, start) >= n:
+        lo = start
+    if _n_voxels(shifted, lo) < n:
         cents = points  # duplicates: not even the finest grid has n voxels
     else:
-        for _ in range(18):
+        for _ in range(7):  # the voxel side to within 7 % (a 4n = 4096 bracket)
             mid = np.sqrt(lo * hi)
-            if _n_voxels(points, mid) >= n:
+            if _n_voxels(shifted, mid) >= n:
                 lo = mid
             else:
                 hi = mid

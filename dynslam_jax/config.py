@@ -585,7 +585,7 @@ class Params:
         centimetres), and a car or a walker moves farther than 0.55 m across a window. So:
         delta0 = 10 cm, gate 1 m and a start threshold of 2 (chosen on box_scene_3d seeds
         0-2 of experiments/clouds_preset.py; held back: seeds 3-4)."""
-        return cls(**{**dict(delta0_m=0.1, gate_radius_m=1.0, init_threshold=2.0), **changes})
+        return cls(**{**dict(delta0_m=0.1, gate_radius_m=1.0, init_threshold=2.0, search_beams=1), **changes})
 
     def numeric(self) -> "NumericParams":
         """The numeric parameters as float32 arrays, for the compiled program."""

@@ -1,4 +1,5 @@
-"""Adapters that run peer methods on a :class:`LaserLog` and return per-beam labels.
+"""Adapters that run peer methods on a :class:`LaserLog` (or on 3D clouds) and return
+per-beam (per-point) labels.
 
 DUFOMap (Duberg et al. 2024, ``pip install dufomap``, the ``peers`` extra) is an optional
 dependency: :func:`dufomap_available` says whether it can be imported and
@@ -15,7 +16,7 @@ import numpy as np
 from .errors import ConfigError, InputError
 from .log import LaserLog
 
-__all__ = ["DufomapParams", "dufomap_available", "dufomap_labels", "dufomap_removed_share"]
+__all__ = ["DufomapParams", "dufomap_available", "dufomap_labels", "dufomap_removed_share", "dufomap_cloud_labels"]
 
 
 class DufomapParams(NamedTuple):
@@ -101,3 +102,49 @@ def dufomap_removed_share(log: LaserLog, params: DufomapParams = DufomapParams()
         seg = np.asarray(mapper.segment(xyz, pose, cloud_transform=False), np.int64)
         removed[s, v] += seg.reshape(n_copies, -1).sum(axis=0)
     return removed / len(heights)
+
+
+def _pose7_matrix(pose: np.ndarray) -> list[float]:
+    # [x, y, z, qw, qx, qy, qz] of a (4, 4) pose
+    from .transforms import matrix_to_quat
+
+    qx, qy, qz, qw = matrix_to_quat(pose[:3, :3])
+    return [float(v) for v in (*pose[:3, 3], qw, qx, qy, qz)]
+
+
+def dufomap_cloud_labels(clouds: list, poses: np.ndarray, params: DufomapParams = DufomapParams(), *,
+                         num_threads: int = 1) -> list[np.ndarray]:
+    """Per scan (m_k,) int8 labels of DUFOMap fed 3D clouds: 1 where it removes the point
+    (dynamic), else 0.
+
+    Every cloud (m_k, 3), sensor frame, metres, is moved to the world frame by its pose
+    ``poses[k]`` (n, 4, 4) and inserted seen from the sensor's position; after the whole log
+    is integrated and propagated, every cloud is segmented. Only ``resolution_m``, ``d_s_m``
+    and ``d_p`` of ``params`` apply (the other fields lift 2D scans).
+
+    Raises:
+      ConfigError: if dufomap is not installed.
+      InputError: for parameters out of range, or clouds and poses that do not match.
+    """
+    if not dufomap_available():
+        raise ConfigError("DUFOMap is not installed: pip install dufomap (or the 'peers' extra)")
+    if not (params.resolution_m > 0 and params.d_s_m >= 0 and params.d_p >= 0):
+        raise InputError(f"DUFOMap parameters out of range: {params}")
+    poses = np.asarray(poses, np.float64)
+    if poses.shape != (len(clouds), 4, 4):
+        raise InputError(f"DUFOMap: {len(clouds)} clouds need poses of shape ({len(clouds)}, 4, 4), not {poses.shape}")
+    bad = [k for k, c in enumerate(clouds) if np.ndim(c) != 2 or np.shape(c)[1] != 3]
+    if bad:
+        raise InputError(f"DUFOMap: cloud {bad[0]} has shape {np.shape(clouds[bad[0]])}; expected (m, 3)")
+    from dufomap import dufomap
+
+    mapper = dufomap(float(params.resolution_m), float(params.d_s_m), int(params.d_p), num_threads=num_threads)
+    world = [np.ascontiguousarray(np.asarray(c, np.float64) @ p[:3, :3].T + p[:3, 3], np.float32)
+             for c, p in zip(clouds, poses)]
+    pose7 = [_pose7_matrix(p) for p in poses]
+    for xyz, pose in zip(world, pose7):
+        if len(xyz):
+            mapper.run(xyz, pose, cloud_transform=False)
+    mapper.oncePropagateCluster(if_propagate=True, if_cluster=False)
+    return [np.asarray(mapper.segment(xyz, pose, cloud_transform=False), np.int8).reshape(-1) if len(xyz)
+            else np.zeros(0, np.int8) for xyz, pose in zip(world, pose7)]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from functools import partial
 from typing import Callable, NamedTuple
 
@@ -15,7 +16,7 @@ from .config import NumericParams, Params
 from .core.energy import energy_terms
 from .core.features import WindowFeatures, observed_median, point_features, window_features
 from .core.projective import match_features, projective_features
-from .core.range_image import cloud_matches
+from .core.range_image import align_to_image, cloud_matches
 from .core.permanence import FAR_M, long_evidence, map_energy_terms, map_matches
 from .core.windows import (CloudWindowBatch, MapBatch, PointWindowBatch, WindowBatch, gather_cloud_windows,
                            gather_map_windows, gather_point_windows, gather_windows, turn_per_scan, window_indices)
@@ -28,7 +29,7 @@ from .solvers.base import REGISTRY
 __all__ = [
     "Classification", "classify", "classify_log", "classify_cloud_log", "initial_labels",
     "classify_windows", "classify_windows_sweep", "classify_point_windows", "classify_log_sweep",
-    "classify_cloud_windows", "SweepClassification", "chunk_for", "grid_chunk_for", "window_bytes", "window_mesh", "label_window",
+    "classify_cloud_windows", "refine_cloud_poses", "SweepClassification", "chunk_for", "grid_chunk_for", "window_bytes", "window_mesh", "label_window",
     "static_options", "WindowEvidence", "window_evidence", "label_map", "classify_map_windows", "map_pass", "map_reach",
     "map_options",
 ]
@@ -294,6 +295,50 @@ def classify_cloud_windows(batch: CloudWindowBatch, slab, elevations, num: Numer
         return label_window(match_features(m, q_valid, travelled, num), q_valid, num, key, ordered=False, **static)
 
     return jax.vmap(one)(tuple(batch), keys)
+
+
+@partial(jax.jit, static_argnames=("columns", "search_cols", "iterations"))
+def _align_pairs(q, q_valid, scans, T0, slab, elevations, kernel_m, gate_m, *, columns, search_cols, iterations):
+    return jax.vmap(lambda a, b, c, d: align_to_image(a, b, slab, c, d, elevations, columns=columns,
+                                                      search_cols=search_cols, iterations=iterations,
+                                                      kernel_m=kernel_m, gate_m=gate_m))(q, q_valid, scans, T0)
+
+
+def refine_cloud_poses(log: CloudLog, params: Params, *, chunk: int = 64) -> np.ndarray:
+    """(n_scans, 4, 4) the log's poses with each increment between consecutive scans replaced
+    by the one that lays scan k's players on scan k-1's planes (robust point-to-plane ICP
+    against its range image, :func:`~dynslam_jax.core.range_image.align_to_image`, from the
+    odometry's increment; ``pose_iterations`` steps, kernel ``pose_kernel_m``, matches within
+    ``gate_radius_m``). The 3D counterpart of ``pose_refinement='scan_to_scan'``: odometry
+    that drifts by a few percent moves far walls by more than the motion a window measures.
+    The first pose stays; the increments are chained in float64."""
+    if log.images is None or log.n_scans < 2:
+        return log.poses
+    cells = log.images.cells
+    elev = jnp.asarray(log.images.elevations_rad, jnp.float32)
+    players, valid = log.players()
+    inc = np.linalg.inv(log.poses[:-1]) @ log.poses[1:]  # (S-1): frame k -> frame k-1
+    out = np.empty_like(inc)
+    for start in range(0, len(inc), chunk):
+        stop = min(start + chunk, len(inc))
+        n = stop - start
+        k = np.arange(start, stop)
+        pad = lambda a: np.concatenate([a, np.zeros((chunk - n,) + a.shape[1:], a.dtype)])  # noqa: E731
+        slab = np.zeros((chunk,) + cells.shape[1:], np.float32)
+        slab[:n] = cells[start:stop]  # image of scan k - 1 for pair k = start + 1 ...
+        T = _align_pairs(pad(players[k + 1]), pad(valid[k + 1]), pad(np.arange(n, dtype=np.int32)),
+                         pad(inc[start:stop].astype(np.float32)), slab.reshape(-1, cells.shape[-1]), elev,
+                         np.float32(params.pose_kernel_m), np.float32(params.gate_radius_m), columns=cells.shape[2],
+                         search_cols=params.search_beams, iterations=params.pose_iterations)
+        out[start:stop] = np.asarray(T, np.float64)[:n]
+    # re-orthonormalise the float32 rotations before chaining
+    u, _, vt = np.linalg.svd(out[:, :3, :3])
+    out[:, :3, :3] = u @ vt
+    poses = np.empty_like(log.poses)
+    poses[0] = log.poses[0]
+    for i in range(len(out)):
+        poses[i + 1] = poses[i] @ out[i]
+    return poses
 
 
 #: (n, n) float32 arrays alive at once per window (propensity, its accumulator, couplings and
@@ -617,6 +662,8 @@ def classify_cloud_log(
     ref, nbr, mesh, _, chunk = _plan(log.n_scans, log.n_players, params, log.source)
     num, static = params.numeric(), static_options(params)
     projective = params.association == "projective" and log.images is not None
+    if projective and params.pose_refinement == "scan_to_scan":
+        log = dataclasses.replace(log, poses=refine_cloud_poses(log, params))
 
     def run(start, stop, keys):
         if projective:

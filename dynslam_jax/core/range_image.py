@@ -28,27 +28,15 @@ import jax.numpy as jnp
 
 from .projective import WindowMatches
 
-__all__ = ["cloud_matches", "image_lookup"]
+__all__ = ["cloud_matches", "image_lookup", "align_to_image"]
 
 
-def image_lookup(qc: jnp.ndarray, flat: jnp.ndarray, scan, elevations: jnp.ndarray, *, columns: int,
-                 search_cols: int, occlusion_margin_m) -> tuple[jnp.ndarray, jnp.ndarray]:
-    """Distances of points to one companion's surfaces, and whether it can see them.
-
-    Args:
-      qc: (n, 3) points in the companion's sensor frame, metres.
-      flat: (L * H * W, 8) range image cells of L scans (see RangeImages), flattened; the
-        companion is scan ``scan`` (int32 scalar) of them.
-      columns: W (static).
-      elevations: (H,) its ring elevations, radians, ascending.
-      search_cols: columns examined on either side of the point's azimuth (static); the rows
-        are the nearest ring and the one on either side.
-      occlusion_margin_m: a return this much in front of the point hides it.
-
-    Returns:
-      dist (n,) metres to the nearest surface among the candidates (+inf: none), and
-      visible (n,) bool.
-    """
+def _candidates(qc: jnp.ndarray, flat: jnp.ndarray, scan, elevations: jnp.ndarray, *, columns: int,
+                search_cols: int):
+    """The companion returns around each point's direction, reduced as they are read: the
+    nearest surface (distance, its foot point, its normal and whether it is a plane), the
+    range of the nearest return around the direction, and whether the direction lies within
+    the rings. (See :func:`image_lookup` for the arguments.)"""
     H, W = elevations.shape[0], columns
     rho = jnp.sqrt(jnp.sum(qc * qc, axis=-1))
     el = jnp.arcsin(jnp.clip(qc[:, 2] / jnp.maximum(rho, 1e-9), -1.0, 1.0))
@@ -62,6 +50,9 @@ def image_lookup(qc: jnp.ndarray, flat: jnp.ndarray, scan, elevations: jnp.ndarr
     col = jnp.floor((az + jnp.pi) * (W / (2 * jnp.pi)) + 0.5).astype(jnp.int32) % W
     base = scan * (H * W)
     best = jnp.full(rho.shape, jnp.inf, qc.dtype)
+    foot = jnp.zeros_like(qc)
+    normal = jnp.zeros_like(qc)
+    plane = jnp.zeros(rho.shape, bool)
     near = jnp.full(rho.shape, jnp.inf, qc.dtype)  # range of the nearest return around the direction
     for di in (-1, 0, 1):
         r = row + di
@@ -75,14 +66,85 @@ def image_lookup(qc: jnp.ndarray, flat: jnp.ndarray, scan, elevations: jnp.ndarr
             diff = qc - p
             de = jnp.sqrt(jnp.sum(diff * diff, axis=-1))
             dpl = jnp.abs(jnp.sum(diff * nrm, axis=-1))
-            d = jnp.where(kind > 1.5, jnp.maximum(dpl, de - reach), de)
-            best = jnp.minimum(best, jnp.where(ok, d, jnp.inf))
+            is_plane = kind > 1.5
+            d = jnp.where(ok, jnp.where(is_plane, jnp.maximum(dpl, de - reach), de), jnp.inf)
+            take = d < best
+            best = jnp.where(take, d, best)
+            foot = jnp.where(take[:, None], p, foot)
+            normal = jnp.where(take[:, None], nrm, normal)
+            plane = jnp.where(take, is_plane, plane)
             if di == 0 and abs(dj) <= 1:
                 near = jnp.minimum(near, jnp.where(ok, jnp.sqrt(jnp.sum(p * p, axis=-1)), jnp.inf))
+    return best, foot, normal, plane, near, rho, in_fov
+
+
+def image_lookup(qc: jnp.ndarray, flat: jnp.ndarray, scan, elevations: jnp.ndarray, *, columns: int,
+                 search_cols: int, occlusion_margin_m) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """Distances of points to one companion's surfaces, and whether it can see them.
+
+    Args:
+      qc: (n, 3) points in the companion's sensor frame, metres.
+      flat: (L * H * W, 8) range image cells of L scans (see RangeImages), flattened; the
+        companion is scan ``scan`` (int32 scalar) of them.
+      elevations: (H,) its ring elevations, radians, ascending.
+      columns: W (static).
+      search_cols: columns examined on either side of the point's azimuth (static); the rows
+        are the nearest ring and the one on either side.
+      occlusion_margin_m: a return this much in front of the point hides it.
+
+    Returns:
+      dist (n,) metres to the nearest surface among the candidates (+inf: none), and
+      visible (n,) bool.
+    """
+    best, _, _, _, near, rho, in_fov = _candidates(qc, flat, scan, elevations, columns=columns,
+                                                   search_cols=search_cols)
     # a return in front hides the point unless the point lies on a surface there: between two
     # rings that graze a floor, the nearer ring's return is the floor itself, in front of it
     occluded = (near < rho - occlusion_margin_m) & (best > occlusion_margin_m)
     return best, in_fov & ~occluded
+
+
+def _rotation(w: jnp.ndarray) -> jnp.ndarray:
+    """(3, 3) rotation exp([w]x) (Rodrigues), w (3,) radians."""
+    th = jnp.sqrt(jnp.sum(w * w) + 1e-24)
+    k = w / th
+    K = jnp.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]], w.dtype)
+    return jnp.eye(3, dtype=w.dtype) + jnp.sin(th) * K + (1.0 - jnp.cos(th)) * (K @ K)
+
+
+def align_to_image(q: jnp.ndarray, q_valid: jnp.ndarray, flat: jnp.ndarray, scan, T0: jnp.ndarray,
+                   elevations: jnp.ndarray, *, columns: int, search_cols: int, iterations: int, kernel_m,
+                   gate_m) -> jnp.ndarray:
+    """(4, 4) the transform T0 refined so that T q lies on the planes of scan ``scan``'s image.
+
+    Gauss-Newton steps of robust point-to-plane ICP (a Geman-McClure kernel of scale
+    ``kernel_m``, so that movers do not pull the fit), each re-associating the points by
+    :func:`_candidates`; only matches to planes within ``gate_m`` count. A step with fewer
+    than 12 such matches, or not finite, is not taken.
+
+    Args:
+      q: (n, 3) points (the players of one scan, its own frame); q_valid (n,) bool.
+      T0: (4, 4) the start (odometry): from q's frame to the image scan's frame.
+    """
+    def step(T, _):
+        qc = q @ T[:3, :3].T + T[:3, 3]
+        best, foot, normal, plane, _, _, _ = _candidates(qc, flat, scan, elevations, columns=columns,
+                                                         search_cols=search_cols)
+        use = q_valid & plane & (best < gate_m)
+        r = jnp.where(use, jnp.sum(normal * (qc - foot), axis=-1), 0.0)
+        k2 = kernel_m * kernel_m
+        w = jnp.where(use, (k2 / (k2 + r * r)) ** 2, 0.0)
+        J = jnp.concatenate([jnp.cross(qc, normal), normal], axis=-1)  # (n, 6): d r / d (rotation, translation)
+        H = (J * w[:, None]).T @ J + 1e-6 * jnp.eye(6, dtype=q.dtype)
+        g = (J * w[:, None]).T @ r
+        xi = -jnp.linalg.solve(H, g)
+        R = _rotation(xi[:3])
+        new = jnp.eye(4, dtype=q.dtype).at[:3, :3].set(R @ T[:3, :3]).at[:3, 3].set(R @ T[:3, 3] + xi[3:])
+        ok = jnp.all(jnp.isfinite(new)) & (jnp.sum(use) >= 12)
+        return jnp.where(ok, new, T), None
+
+    T, _ = jax.lax.scan(step, T0, None, length=iterations)
+    return T
 
 
 def cloud_matches(q: jnp.ndarray, q_valid: jnp.ndarray, flat: jnp.ndarray, scans: jnp.ndarray, rel: jnp.ndarray,

@@ -426,7 +426,7 @@ def _walk(rng: np.random.Generator, start: np.ndarray, stamps: np.ndarray, speed
     while times[-1] < end:
         nxt = pick_next(points[-1], times[-1], speed)
         length = float(np.linalg.norm(nxt - points[-1]))
-        times.append(times[-1] + max(length, 1e-3) / speed), points.append(nxt)
+        times.append(times[-1] + (length / speed if length > 1e-6 else 1.0)), points.append(nxt)  # stuck: wait
         if rng.random() < pause_prob:
             times.append(times[-1] + rng.uniform(0.5, 2.0)), points.append(nxt)
     times_a, pts = np.asarray(times), np.asarray(points)
@@ -493,8 +493,8 @@ def _indoor(rng: np.random.Generator, stamps: np.ndarray, sensor: RingSensor, *,
                 break
     ramps = np.zeros((0, 5))
     if ramp:
-        for _try in range(100):
-            length, width, rise = rng.uniform(4.0, 6.0), rng.uniform(2.0, 3.0), rng.uniform(0.4, 0.8)
+        for _try in range(300):
+            length, width, rise = rng.uniform(3.0, 6.0), rng.uniform(2.0, 3.0), rng.uniform(0.4, 0.8)
             corner = rng.uniform([0.5, 0.5], [lx - length - 0.5, ly - width - 0.5])
             fp = _Obstacles(corner[None], (corner + [length, width])[None], np.zeros((0, 2)), np.zeros(0))
             if _clearance(curve, fp).min() > 1.5 and _clearance(corner + [length / 2, width / 2], obstacles(c=cyl_xy, r=cyl_r))[0] > max(length, width) / 2 + 0.5:

@@ -1,0 +1,185 @@
+"""3D LiDAR: per-point accuracy, surfaces and speed on ring-lidar scenes, beside DUFOMap.
+
+Scenes from ``dynslam_jax.sim.lidar3d`` (a VLP-16-like sensor: 16 rings, 0.4 degree azimuth,
+10 Hz, sigma 2 cm, 0.7 m up), written as MCAP (PointCloud2 on /points, drifting odometry on
+/odom: 2 % scale, 0.01 rad/m yaw) and read back as a user's file would be. Families: ``lab``
+and ``street`` (training seeds 1-3: the cloud preset is chosen on them), ``hall`` (a layout
+never used for choosing: held back whole), and held-back seeds 11-13 of every family.
+
+For every scene: point SA / DA / AA against the motion truth (every input point, its label
+the nearest player's), the dynamic share of floor, ceiling and wall points, and the time from
+file to per-point labels (warm: compiled on the first scene). DUFOMap gets the same clouds and
+the same odometry poses; its labels are scored against the motion truth and against the
+transient truth (its own meaning: what is not a permanent part of the world).
+
+    PYTHONPATH=. python experiments/compare_3d.py            # grid on training seeds, then held back
+    PYTHONPATH=. python experiments/compare_3d.py --no-grid  # the shipped Params.clouds() only
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from dynslam_jax import Params
+from dynslam_jax.batch import cloud_point_labels, read_cloud_log
+from dynslam_jax import peers
+from dynslam_jax.peers import dufomap_available
+from dynslam_jax.pipeline import classify_cloud_log
+from dynslam_jax.sim.lidar3d import SURFACES, ring_scene, write_ring_scene_mcap
+
+RESULTS = Path(__file__).parent / "results"
+N_SCANS = 100
+POSES = "odom"  # the drifting odometry; "true" for the true poses (a diagnostic)
+TRAIN = [(f, s) for f in ("lab", "street") for s in (1, 2, 3)]
+HELD = [(f, s) for f in ("lab", "street", "hall") for s in (11, 12, 13)]
+GRID = {
+    "window": [10, 20],
+    "delta0_m": [0.05, 0.1],
+    "init_threshold": [2.0, 3.0],
+    "smooth_radius_m": [0.1, 0.3],
+}
+SURF = {name: i for i, name in enumerate(SURFACES)}
+
+
+def scores(labels: np.ndarray, truth: np.ndarray, surface: np.ndarray) -> dict:
+    ok = labels >= 0
+    sa = float((labels[ok & (truth == 0)] == 0).mean())
+    da = float((labels[ok & (truth == 1)] == 1).mean()) if (ok & (truth == 1)).any() else float("nan")
+    out = {"SA": sa, "DA": da, "AA": 0.5 * (sa + da)}
+    for name in ("floor", "ceiling", "wall"):
+        m = ok & (surface == SURF[name])
+        out[f"{name}_dyn"] = float((labels[m] == 1).mean()) if m.any() else float("nan")
+    return out
+
+
+class Case:
+    def __init__(self, family: str, seed: int, tmp: Path):
+        self.name = f"{family}-{seed}"
+        self.scene = ring_scene(family, seed, n_scans=N_SCANS)
+        self.path = tmp / f"{self.name}.mcap"
+        write_ring_scene_mcap(self.scene, self.path, poses=POSES)
+        self.truth = np.concatenate(self.scene.truth)
+        self.transient = np.concatenate(self.scene.transient)
+        self.surface = np.concatenate(self.scene.surface)
+        self._read = None
+
+    def read(self, params: Params):
+        if self._read is None:
+            self._read = read_cloud_log(self.path, params)
+        return self._read
+
+    def ours(self, params: Params) -> tuple[np.ndarray, float]:
+        t0 = time.perf_counter()
+        read = read_cloud_log(self.path, params) if self._read is None else self._read
+        res = classify_cloud_log(read.log, params)
+        labels = np.concatenate(cloud_point_labels(read, res.labels))
+        self._read = read
+        return labels, time.perf_counter() - t0
+
+
+def mean_aa(rows: list[dict]) -> float:
+    return float(np.mean([r["AA"] for r in rows]))
+
+
+def grid(cases: list[Case]) -> tuple[Params, list]:
+    table = []
+    for values in itertools.product(*GRID.values()):
+        p = Params.clouds(**dict(zip(GRID, values)))
+        rows = [scores(c.ours(p)[0], c.truth, c.surface) for c in cases]
+        table.append((dict(zip(GRID, values)), mean_aa(rows)))
+        print(f"  {table[-1][0]}: training mean AA {table[-1][1]:.4f}", flush=True)
+    best = max(table, key=lambda r: r[1])
+    return Params.clouds(**best[0]), table
+
+
+def fmt(x: float) -> str:
+    return "" if x != x else f"{x:.3f}"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--no-grid", action="store_true", help="score the shipped Params.clouds() only")
+    ap.add_argument("--out", type=Path, default=RESULTS / "compare_3d.md")
+    args = ap.parse_args()
+    lines = ["# 3D ring-lidar scenes: dynslam-jax beside DUFOMap", "",
+             f"`PYTHONPATH=. python experiments/compare_3d.py{' --no-grid' if args.no_grid else ''}`; "
+             f"{N_SCANS} scans a scene, 16 rings x 900 azimuths, odometry poses (2 % scale, 0.01 rad/m yaw drift).", ""]
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        t0 = time.perf_counter()
+        train = [Case(f, s, tmp) for f, s in TRAIN]
+        held = [Case(f, s, tmp) for f, s in HELD]
+        print(f"scenes generated in {time.perf_counter() - t0:.0f} s", flush=True)
+        if args.no_grid:
+            params = Params.clouds()
+        else:
+            print("grid on training seeds (lab, street 1-3):", flush=True)
+            params, table = grid(train)
+            lines += ["## Grid on training seeds (mean point AA over lab and street seeds 1-3)", "",
+                      "| " + " | ".join(GRID) + " | training AA |", "|" + "---|" * (len(GRID) + 1)]
+            lines += ["| " + " | ".join(str(v[k]) for k in GRID) + f" | {aa:.4f} |" for v, aa in table]
+            chosen = {k: getattr(params, k) for k in GRID}
+            lines += ["", f"Chosen: `{json.dumps(chosen)}`", ""]
+            (RESULTS / "clouds_preset.json").write_text(json.dumps(chosen, indent=1) + "\n")
+        # warm-up (compilation) on the first held-back scene's shapes
+        held[0].ours(params)
+        header = ("| scene | ours SA | DA | AA | floor / ceiling / wall dynamic | scans/s | DUFOMap SA | DA | AA | "
+                  "AA vs transient | floor / ceiling / wall dynamic | scans/s |")
+        lines += ["## Held back (seeds 11-13; hall never used for choosing)", "", header, "|" + "---|" * 13]
+        agg = {"ours": [], "dufo": []}
+        for c in held:
+            c._read = None  # time the whole path from the file
+            lab, secs = c.ours(params)
+            ours = scores(lab, c.truth, c.surface)
+            row = [c.name, fmt(ours["SA"]), fmt(ours["DA"]), fmt(ours["AA"]),
+                   " / ".join(fmt(ours[f"{s}_dyn"]) for s in ("floor", "ceiling", "wall")), f"{N_SCANS / secs:.1f}"]
+            agg["ours"].append(ours)
+            if dufomap_available():
+                t1 = time.perf_counter()
+                dl = np.concatenate(peers.dufomap_cloud_labels(c.scene.clouds, c.scene.odom))
+                dsecs = time.perf_counter() - t1
+                du = scores(dl, c.truth, c.surface)
+                du_t = scores(dl, c.transient, c.surface)
+                agg["dufo"].append(du)
+                row += [fmt(du["SA"]), fmt(du["DA"]), fmt(du["AA"]), fmt(du_t["AA"]),
+                        " / ".join(fmt(du[f"{s}_dyn"]) for s in ("floor", "ceiling", "wall")), f"{N_SCANS / dsecs:.1f}"]
+            else:
+                row += ["(not installed)"] + [""] * 5
+            lines.append("| " + " | ".join(row) + " |")
+            print(lines[-1], flush=True)
+        # each component earns its place: the chosen parameters with one part removed
+        ablations = {
+            "point-to-point (association='nearest')": dict(association="nearest"),
+            "no scan-to-scan alignment (pose_refinement='odometry')": dict(pose_refinement="odometry"),
+            "no energy (solver='threshold': the start labels)": dict(solver="threshold"),
+        }
+        lines += ["", "## Ablations (held back, mean point AA; floor / wall dynamic share)", "",
+                  "| variant | AA | floor dynamic | wall dynamic |", "|---|---|---|---|"]
+        lines.append(f"| chosen | {mean_aa(agg['ours']):.4f} | {np.nanmean([r['floor_dyn'] for r in agg['ours']]):.4f} | "
+                     f"{np.nanmean([r['wall_dyn'] for r in agg['ours']]):.4f} |")
+        for name, change in ablations.items():
+            p = params.replace(**change)
+            rows = []
+            for c in held:
+                c._read = None  # the association decides what is read (candidates or range images)
+                rows.append(scores(c.ours(p)[0], c.truth, c.surface))
+            lines.append(f"| {name} | {mean_aa(rows):.4f} | {np.nanmean([r['floor_dyn'] for r in rows]):.4f} | "
+                         f"{np.nanmean([r['wall_dyn'] for r in rows]):.4f} |")
+            print(lines[-1], flush=True)
+        lines += ["", f"Mean held-back AA: ours {mean_aa(agg['ours']):.4f}"
+                  + (f", DUFOMap {mean_aa(agg['dufo']):.4f}" if agg["dufo"] else ""),
+                  f"Parameters: `{json.dumps({k: getattr(params, k) for k in GRID})}` (rest: Params.clouds())",
+                  f"Total {time.perf_counter() - t0:.0f} s."]
+    args.out.write_text("\n".join(lines) + "\n")
+    print("\n".join(lines[-3:]))
+
+
+if __name__ == "__main__":
+    main()
