@@ -688,19 +688,29 @@ def simulate(
       dynslam simulate street -o scenes --set car_speed_mps=15 --set n_cars=12
 
       dynslam simulate rooms -o scenes --seed 3 --set sensor=default
+
+      dynslam simulate lab3d -o scenes --seed 11        (a 16-ring lidar: .mcap + per-point truth)
     """
     from .errors import DynslamError
     from .sim import SCENES, make_scene, scene_params, write_scene
+    from .sim.lidar3d import FAMILIES_3D
 
     if list_:
         for name, fam in SCENES.items():
             typer.echo(f"{name}: {fam.doc}")
             typer.echo("    " + ", ".join(f"{k}={v!r}" for k, v in scene_params(name).items()))
+        for name in FAMILIES_3D:
+            typer.echo(f"{name}3d: a 16-ring lidar (PointCloud2 on /points, drifting odometry on /odom) in a "
+                       f"{name} (sim.lidar3d); per-point truth")
+            typer.echo("    n_scans=100, rings=16 (16, 32 or 64)")
         return
     if scene is None or output is None:
         _fail("expected a SCENE and --output DIR (or --list)")
     overrides = _key_values(set_)
     _check_output(output, directory=True)
+    if scene.endswith("3d") and scene[:-2] in FAMILIES_3D:
+        _simulate_3d(scene, seed, output, overrides)
+        return
     try:
         sc = make_scene(scene, seed, **overrides)
         stem = f"{scene}-seed{seed}"
@@ -716,6 +726,47 @@ def simulate(
         typer.echo(f"{kind}: {path}")
 
 
+def _simulate_3d(scene: str, seed: int, output: Path, overrides: dict[str, str]) -> None:
+    """dynslam simulate for a ring-lidar family: SCENE-seedN.mcap and SCENE-seedN.truth.npz."""
+    import json
+
+    import numpy as np
+
+    from .errors import DynslamError
+    from .io.labels import write_labels
+    from .sim.lidar3d import ring_scene, write_ring_scene_mcap
+
+    known = {"n_scans": int, "rings": int}
+    unknown = set(overrides) - set(known)
+    if unknown:
+        _fail(f"--set {sorted(unknown)[0]}: {scene} takes {', '.join(known)}")
+    try:
+        opts = {k: known[k](v) for k, v in overrides.items()}
+    except ValueError:
+        _fail(f"--set: expected whole numbers for {', '.join(overrides)}")
+    try:
+        sc = ring_scene(scene[:-2], seed, **opts)
+        stem = f"{scene}-seed{seed}"
+        output.mkdir(parents=True, exist_ok=True)
+        log, truth = output / f"{stem}.mcap", output / f"{stem}.truth.npz"
+        write_ring_scene_mcap(sc, log, poses="odom")
+        width = max(len(c) for c in sc.clouds)
+        padded = np.full((len(sc.clouds), width), -1, np.int8)
+        for k, t in enumerate(sc.truth):
+            padded[k, :len(t)] = t
+        write_labels(truth, padded, sc.stamps, json.dumps({"scene": scene, "seed": seed, "overrides": overrides,
+                                                           "truth": True}, sort_keys=True), point_labels=sc.truth)
+    except DynslamError as err:
+        _fail(str(err))
+    except OSError as err:
+        _fail(f"{output}: cannot write ({err.strerror})")
+    n = sum(len(c) for c in sc.clouds)
+    moving = sum(int((t == 1).sum()) for t in sc.truth)
+    typer.echo(f"{scene} seed {seed}: {len(sc.clouds)} clouds, {n} points, {moving} on moving objects")
+    typer.echo(f"log: {log}")
+    typer.echo(f"truth: {truth}")
+
+
 # ------------------------------------------------------------------------------ score
 
 
@@ -729,7 +780,8 @@ def score(
 
     A beam counts as kept only if labelled 0; only beams with a return in the truth count.
     Where both files hold map labels (the truth from dynslam simulate, the prediction from
-    dynslam classify), those are scored too, against the map truth.
+    dynslam classify), those are scored too, against the map truth. Point clouds (both
+    files with point labels) are scored per point.
 
     [bold]Example[/bold]
 
@@ -737,12 +789,23 @@ def score(
     """
     import json
 
+    import numpy as np
+
     from .errors import DynslamError
     from .io import read_labels
     from .metrics import format_scores, score as score_labels
 
     try:
         t, p = read_labels(truth), read_labels(pred)
+        if t.point_labels is not None and p.point_labels is not None:  # point clouds: every point
+            counts = ([len(a) for a in t.point_labels], [len(a) for a in p.point_labels])
+            if counts[0] != counts[1]:
+                raise DynslamError(f"{pred}: point labels of {len(counts[1])} clouds do not match the truth "
+                                   f"{truth} ({len(counts[0])} clouds); expected the same points per cloud")
+            s = score_labels(np.concatenate(t.point_labels)[None], np.concatenate(p.point_labels)[None])
+            typer.echo(json.dumps({"points": s.to_dict()}, sort_keys=True) if as_json
+                       else "point labels (every point of every cloud)\n" + format_scores(s))
+            return
         if t.labels.shape != p.labels.shape:
             raise DynslamError(
                 f"{pred}: labels have shape {p.labels.shape}, the truth {truth} {t.labels.shape}; expected the same"

@@ -139,7 +139,7 @@ def dufomap_cloud_labels(clouds: list, poses: np.ndarray, params: DufomapParams 
     from dufomap import dufomap
 
     mapper = dufomap(float(params.resolution_m), float(params.d_s_m), int(params.d_p), num_threads=num_threads)
-    world = [np.ascontiguousarray(np.asarray(c, np.float64) @ p[:3, :3].T + p[:3, 3], np.float32)
+    world = [np.ascontiguousarray(np.asarray(c, np.float64) @ np.ascontiguousarray(p[:3, :3].T) + p[:3, 3], np.float32)
              for c, p in zip(clouds, poses)]
     pose7 = [_pose7_matrix(p) for p in poses]
     for xyz, pose in zip(world, pose7):

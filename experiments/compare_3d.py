@@ -29,6 +29,7 @@ import numpy as np
 
 from dynslam_jax import Params
 from dynslam_jax.batch import cloud_point_labels, read_cloud_log
+from dynslam_jax.metrics import score
 from dynslam_jax import peers
 from dynslam_jax.peers import dufomap_available
 from dynslam_jax.pipeline import classify_cloud_log
@@ -49,13 +50,14 @@ SURF = {name: i for i, name in enumerate(SURFACES)}
 
 
 def scores(labels: np.ndarray, truth: np.ndarray, surface: np.ndarray) -> dict:
-    ok = labels >= 0
-    sa = float((labels[ok & (truth == 0)] == 0).mean())
-    da = float((labels[ok & (truth == 1)] == 1).mean()) if (ok & (truth == 1)).any() else float("nan")
-    out = {"SA": sa, "DA": da, "AA": 0.5 * (sa + da)}
+    """SA, DA and AA (the project's: the geometric mean of SA and DA, as the dynamic-point
+    benchmark has it; :func:`dynslam_jax.metrics.score`) of per-point labels, and the dynamic
+    share of the floor, ceiling and wall points."""
+    s = score(truth[None], labels[None])
+    out = {"SA": s.sa, "DA": s.da, "AA": s.aa}
     for name in ("floor", "ceiling", "wall"):
-        m = ok & (surface == SURF[name])
-        out[f"{name}_dyn"] = float((labels[m] == 1).mean()) if m.any() else float("nan")
+        m = surface == SURF[name]
+        out[f"{name}_dyn"] = float((labels[m] != 0).mean()) if m.any() else float("nan")
     return out
 
 

@@ -169,3 +169,62 @@ def test_ring_field_gives_the_ring_table(tmp_path):
     log = read_cloud_log(path, Params.clouds(cloud_players=256)).log
     assert log.images.elevations_rad.shape == (16,)
     np.testing.assert_allclose(log.images.elevations_rad, ELEV, atol=np.deg2rad(0.5))
+
+
+def test_alignment_recovers_a_drifted_increment():
+    """A companion 0.5 m ahead whose odometry increment is off by 5 cm and 1 degree of yaw: the
+    point-to-plane alignment against its range image finds the true increment."""
+    from dynslam_jax.core.range_image import align_to_image
+
+    ref = _room_cloud()
+    comp = _room_cloud(origin=(0.5, 0.0, 0.7))
+    layout = ring_layout([comp])
+    flat = jnp.asarray(range_image(comp, layout).reshape(-1, 8))
+    rng = np.random.default_rng(0)
+    q = ref[rng.choice(len(ref), 1024, replace=False)].astype(np.float32)
+    true = np.eye(4)
+    true[0, 3] = -0.5  # reference frame -> companion frame
+    yaw = np.deg2rad(1.0)
+    err = np.eye(4)
+    err[:2, :2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
+    err[:3, 3] = [0.05, -0.03, 0.0]
+    T0 = (err @ true).astype(np.float32)
+    T = np.asarray(align_to_image(jnp.asarray(q), jnp.ones(len(q), bool), flat, 0, jnp.asarray(T0),
+                                  jnp.asarray(layout.elevations_rad, jnp.float32), columns=layout.columns,
+                                  search_cols=1, iterations=8, kernel_m=0.1, gate_m=1.0))
+    np.testing.assert_allclose(T[:3, 3], true[:3, 3], atol=0.01)
+    np.testing.assert_allclose(T[:3, :3], np.eye(3), atol=2e-3)
+    before = np.abs(T0[:3, 3] - true[:3, 3]).max()
+    assert before > 0.04  # it did move
+
+
+def test_simulate_classify_score_a_3d_scene_per_point(tmp_path):
+    """The newcomer's path for 3D: simulate a ring-lidar scene, classify it (the cloud preset
+    picked from the input), score it per point against the truth."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from dynslam_jax.cli import app
+
+    runner = CliRunner()
+    res = runner.invoke(app, ["simulate", "lab3d", "-o", str(tmp_path), "--seed", "11", "--set", "n_scans=24"])
+    assert res.exit_code == 0, res.output
+    log, truth = tmp_path / "lab3d-seed11.mcap", tmp_path / "lab3d-seed11.truth.npz"
+    t = read_labels(truth)
+    assert len(t.point_labels) == 24 and (np.concatenate(t.point_labels) == 1).any()
+    out = tmp_path / "lab.labels.npz"
+    res = runner.invoke(app, ["classify", str(log), "-o", str(out), "-q", "--cloud-players", "512", "--window", "8"])
+    assert res.exit_code == 0, res.output
+    assert "preset 'clouds'" in res.output
+    assert [len(a) for a in read_labels(out).point_labels] == [len(a) for a in t.point_labels]
+    res = runner.invoke(app, ["score", str(truth), str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    points = json.loads(res.output)["points"]
+    assert points["sa"] > 0.95 and points["da"] > 0.5
+    # a prediction for other clouds is refused with one line naming it
+    other = tmp_path / "other.npz"
+    write_labels(other, np.zeros((24, 4), np.int8), np.arange(24.0), "{}",
+                 point_labels=[np.zeros(3, np.int8)] * 24)
+    res = runner.invoke(app, ["score", str(truth), str(other)])
+    assert res.exit_code != 0 and "other.npz: point labels" in res.output

@@ -127,7 +127,7 @@ def align_to_image(q: jnp.ndarray, q_valid: jnp.ndarray, flat: jnp.ndarray, scan
       T0: (4, 4) the start (odometry): from q's frame to the image scan's frame.
     """
     def step(T, _):
-        qc = q @ T[:3, :3].T + T[:3, 3]
+        qc = q @ T[:3, :3].T + T[None, :3, 3]
         best, foot, normal, plane, _, _, _ = _candidates(qc, flat, scan, elevations, columns=columns,
                                                          search_cols=search_cols)
         use = q_valid & plane & (best < gate_m)

@@ -22,10 +22,10 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-from ..errors import ConfigError, InputError
+from ..errors import ConfigError
 
 __all__ = [
-    "SURFACES", "FAMILIES_3D", "RingSensor", "RingScene", "RingLayout", "ring_sensor", "ring_scene",
+    "SURFACES", "FAMILIES_3D", "RingSensor", "RingScene", "RingWorld", "ring_sensor", "ring_scene",
     "beam_directions", "cast_planes", "cast_solid_boxes", "cast_cylinders", "drift_odometry",
     "write_ring_scene_mcap",
 ]
@@ -35,6 +35,7 @@ FLOOR, CEILING, WALL, OBJECT, WALKER, STANDING, CAR = range(len(SURFACES))
 MOVING_MPS = 0.05  # an object faster than this (m/s) counts as moving (truth 1)
 _EPS = 1e-6  # a hit must lie this far (m) in front of the origin
 _WALKER_TOP_M = 2.0  # obstacles reaching below this height block walkers
+_CHUNK = 8192  # rays cast together: larger temporaries fall out of the caches (3x slower at 32 rings)
 
 
 # ------------------------------------------------------------------------------ sensor
@@ -79,6 +80,8 @@ def beam_directions(sensor: RingSensor) -> np.ndarray:
 
 
 class RingScene(NamedTuple):
+    """A labelled ring-lidar log (:func:`ring_scene`)."""
+
     clouds: list  # per scan (m_k, 3) float32 points in the sensor frame, m; beams that returned, ring-major
     rings: list  # per scan (m_k,) uint16 ring index of each point
     truth: list  # per scan (m_k,) int8: 1 on an object moving at that instant (> MOVING_MPS), else 0
@@ -90,7 +93,7 @@ class RingScene(NamedTuple):
     sensor: RingSensor
 
 
-class RingLayout(NamedTuple):
+class RingWorld(NamedTuple):
     """A family builder's world: static geometry, movers sampled at the scan times, sensor poses.
 
     Static and moving cylinders stand on z = 0; moving boxes (cars) too. Every mover is
@@ -175,7 +178,7 @@ def cast_solid_boxes(origin: np.ndarray, dirs: np.ndarray, lo: np.ndarray, hi: n
         return best, which
     centre, radius, dist = centre[keep], radius[keep], dist[keep]
     cos_lim = np.where(dist > radius, np.sqrt(np.maximum(1.0 - (radius / np.maximum(dist, 1e-12)) ** 2, 0.0)), -2.0)
-    cos_ray = dirs @ (centre / np.maximum(dist, 1e-12)[:, None]).T  # (R, K)
+    cos_ray = dirs @ np.ascontiguousarray((centre / np.maximum(dist, 1e-12)[:, None]).T)  # (R, K)
     ri, kk = np.nonzero(cos_ray >= cos_lim[None, :] - 1e-9)
     ki = keep[kk]
     inv = (1.0 / _safe(dirs)).T  # (3, R)
@@ -220,7 +223,7 @@ def cast_cylinders(origin: np.ndarray, dirs: np.ndarray, centres: np.ndarray, ra
     w, d_xy, r, h = w[keep], d_xy[keep], radii[keep], heights[keep]
     cos_lim = np.where(d_xy > r, np.sqrt(np.maximum(1.0 - (r / np.maximum(d_xy, 1e-12)) ** 2, 0.0)), -2.0)
     flat = np.linalg.norm(dirs[:, :2], axis=1)
-    cos_ray = (dirs[:, :2] / np.maximum(flat, 1e-12)[:, None]) @ (w / np.maximum(d_xy, 1e-12)[:, None]).T
+    cos_ray = (dirs[:, :2] / np.maximum(flat, 1e-12)[:, None]) @ np.ascontiguousarray((w / np.maximum(d_xy, 1e-12)[:, None]).T)
     ri, kk = np.nonzero(cos_ray >= cos_lim[None, :] - 1e-9)
     dx, dy, dz = dirs[ri, 0], dirs[ri, 1], dirs[ri, 2]
     wx, wy, rr, hh = w[kk, 0], w[kk, 1], r[kk], h[kk]
@@ -241,7 +244,7 @@ def cast_cylinders(origin: np.ndarray, dirs: np.ndarray, centres: np.ndarray, ra
 
 
 def _cast_ramps(origin: np.ndarray, dirs: np.ndarray, ramps: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Distance to the nearest wedge ramp (see :class:`RingLayout`), which ramp, and whether
+    """Distance to the nearest wedge ramp (see :class:`RingWorld`), which ramp, and whether
     its slope (True) or a side or end face (False) was hit."""
     n = len(dirs)
     if len(ramps) == 0:
@@ -277,7 +280,7 @@ def _cast_ramps(origin: np.ndarray, dirs: np.ndarray, ramps: np.ndarray) -> tupl
     return dist, which, on_slope
 
 
-def _cast_scan(origin: np.ndarray, dirs: np.ndarray, lay: RingLayout, k: int, *,
+def _cast_scan(origin: np.ndarray, dirs: np.ndarray, lay: RingWorld, k: int, *,
                max_dist: float = np.inf) -> tuple[np.ndarray, ...]:
     """(R,) distance, surface code, truth and transient of rays ``dirs`` (world frame) from
     ``origin`` at scan ``k`` of ``lay`` (boxes farther than ``max_dist`` skipped)."""
@@ -450,7 +453,7 @@ def _empty_movers(n: int) -> dict:
 
 def _indoor(rng: np.random.Generator, stamps: np.ndarray, sensor: RingSensor, *, size: tuple[float, float, float],
             walls: tuple[np.ndarray, np.ndarray], waypoints: np.ndarray, speed_mps: float,
-            n_furniture: int, n_pillars: int, n_walkers: int, ramp: bool = False) -> RingLayout:
+            n_furniture: int, n_pillars: int, n_walkers: int, ramp: bool = False) -> RingWorld:
     """A room of ``size`` (x, y, z) m over [0, x] x [0, y] with wall boxes ``walls``
     (lo, hi), the sensor looping along the closed spline through ``waypoints``; furniture,
     pillars (and a ramp) placed off the path, walkers and one standing person."""
@@ -497,7 +500,8 @@ def _indoor(rng: np.random.Generator, stamps: np.ndarray, sensor: RingSensor, *,
             length, width, rise = rng.uniform(3.0, 6.0), rng.uniform(2.0, 3.0), rng.uniform(0.4, 0.8)
             corner = rng.uniform([0.5, 0.5], [lx - length - 0.5, ly - width - 0.5])
             fp = _Obstacles(corner[None], (corner + [length, width])[None], np.zeros((0, 2)), np.zeros(0))
-            if _clearance(curve, fp).min() > 1.5 and _clearance(corner + [length / 2, width / 2], obstacles(c=cyl_xy, r=cyl_r))[0] > max(length, width) / 2 + 0.5:
+            mid_gap = _clearance(corner + [length / 2, width / 2], obstacles(c=cyl_xy, r=cyl_r))[0]
+            if _clearance(curve, fp).min() > 1.5 and mid_gap > max(length, width) / 2 + 0.5:
                 x_low, x_high = (corner[0], corner[0] + length) if rng.random() < 0.5 else (corner[0] + length, corner[0])
                 ramps = np.array([[x_low, x_high, corner[1], corner[1] + width, rise]])
                 break
@@ -553,7 +557,7 @@ def _indoor(rng: np.random.Generator, stamps: np.ndarray, sensor: RingSensor, *,
         w_code.append(WALKER if i < n_walkers else STANDING)
     movers.update(walker_xy=np.stack(w_xy, axis=1), walker_speed=np.stack(w_v, axis=1), walker_r=np.array(w_r),
                   walker_h=np.array(w_h), walker_code=np.array(w_code, np.int8))
-    return RingLayout(
+    return RingWorld(
         poses=poses, plane_z=np.array([0.0, h]), plane_code=np.array([FLOOR, CEILING], np.int8),
         box_lo=np.concatenate(box_lo), box_hi=np.concatenate(box_hi), box_code=np.concatenate(box_code).astype(np.int8),
         cyl_xy=np.asarray(cyl_xy, np.float64).reshape(-1, 2), cyl_r=np.asarray(cyl_r, np.float64),
@@ -564,7 +568,7 @@ def _indoor(rng: np.random.Generator, stamps: np.ndarray, sensor: RingSensor, *,
 # ------------------------------------------------------------------------------ families
 
 
-def lab_layout(rng: np.random.Generator, stamps: np.ndarray, sensor: RingSensor) -> RingLayout:
+def lab_layout(rng: np.random.Generator, stamps: np.ndarray, sensor: RingSensor) -> RingWorld:
     """A (14-22) m x (10-16) m room, 3-4 m high, with 4-8 pieces of furniture, 2-6 pillars,
     3-5 walkers and a standing person; the sensor loops at 0.5-1.0 m/s along a gently curving
     closed path around the room's middle."""
@@ -577,7 +581,7 @@ def lab_layout(rng: np.random.Generator, stamps: np.ndarray, sensor: RingSensor)
                    n_pillars=int(rng.integers(2, 7)), n_walkers=int(rng.integers(3, 6)))
 
 
-def hall_layout(rng: np.random.Generator, stamps: np.ndarray, sensor: RingSensor) -> RingLayout:
+def hall_layout(rng: np.random.Generator, stamps: np.ndarray, sensor: RingSensor) -> RingWorld:
     """A (25-40) m x (15-25) m hall, 5-8 m high, either L-shaped (a solid block in one corner)
     or two rooms joined by a 2.5-3.5 m doorway in a partition wall; a ramp, furniture, pillars,
     3-5 walkers and a standing person. The sensor loops at 0.5-1.0 m/s around the L or
@@ -604,7 +608,7 @@ def hall_layout(rng: np.random.Generator, stamps: np.ndarray, sensor: RingSensor
                    n_pillars=int(rng.integers(3, 9)), n_walkers=int(rng.integers(3, 6)), ramp=True)
 
 
-def street_layout(rng: np.random.Generator, stamps: np.ndarray, sensor: RingSensor) -> RingLayout:
+def street_layout(rng: np.random.Generator, stamps: np.ndarray, sensor: RingSensor) -> RingWorld:
     """A street along x between two facades 12-20 m apart (segments of 6-20 m, some set back,
     some side streets), sidewalks with poles, parked cars, 2-4 cars driving at 5-15 m/s in
     both directions and 1-3 pedestrians; the sensor drives at 2-5 m/s in a +x lane."""
@@ -691,7 +695,7 @@ def street_layout(rng: np.random.Generator, stamps: np.ndarray, sensor: RingSens
         w_xy.append(xy_w), w_v.append(v_w), w_r.append(r), w_h.append(rng.uniform(1.6, 1.9))
     movers.update(walker_xy=np.stack(w_xy, axis=1), walker_speed=np.stack(w_v, axis=1), walker_r=np.array(w_r),
                   walker_h=np.array(w_h), walker_code=np.full(len(w_r), WALKER, np.int8))
-    return RingLayout(
+    return RingWorld(
         poses=poses, plane_z=np.array([0.0]), plane_code=np.array([FLOOR], np.int8),
         box_lo=np.array(box_lo, np.float64).reshape(-1, 3), box_hi=np.array(box_hi, np.float64).reshape(-1, 3),
         box_code=np.array(box_code, np.int8), cyl_xy=cyl_xy, cyl_r=cyl_r, cyl_h=rng.uniform(4, 7, len(cyl_xy)),
@@ -699,7 +703,7 @@ def street_layout(rng: np.random.Generator, stamps: np.ndarray, sensor: RingSens
     )
 
 
-FAMILIES_3D: dict[str, Callable[[np.random.Generator, np.ndarray, RingSensor], RingLayout]] = {
+FAMILIES_3D: dict[str, Callable[[np.random.Generator, np.ndarray, RingSensor], RingWorld]] = {
     "lab": lab_layout,
     "street": street_layout,
     "hall": hall_layout,  # an unseen layout, for held-back testing
@@ -734,7 +738,10 @@ def ring_scene(family: str, seed: int, *, n_scans: int = 100, rings: int = 16, d
     clouds, rings_out, truth, transient, surface = [], [], [], [], []
     for k in range(n_scans):
         pose = lay.poses[k]
-        dist, code, tr, trans = _cast_scan(pose[:3, 3], dirs_s @ pose[:3, :3].T, lay, k, max_dist=sensor.max_range_m)
+        dirs_w = dirs_s @ np.ascontiguousarray(pose[:3, :3].T)  # (a transposed operand is 20x slower)
+        parts = [_cast_scan(pose[:3, 3], dirs_w[i:i + _CHUNK], lay, k, max_dist=sensor.max_range_m)
+                 for i in range(0, len(dirs_w), _CHUNK)]
+        dist, code, tr, trans = (np.concatenate(x) for x in zip(*parts))
         ok = dist <= sensor.max_range_m
         noisy = dist[ok] + rng.normal(0.0, sensor.range_noise_m, int(ok.sum()))
         clouds.append((dirs_s[ok] * noisy[:, None]).astype(np.float32))
