@@ -106,7 +106,7 @@ def read_cloud_log(path: Path, params: Params):
     # the projective association measures the players against range images, not candidates
     projective = params.association == "projective"
     log = cloud_log(msgs, n_players=params.cloud_players, match_factor=0 if projective else params.cloud_match_factor,
-                    images=projective,
+                    images=projective, sampling=params.cloud_sampling,
                     max_range_m=params.max_range_m, min_range_m=params.min_range_m, icp_voxel_m=params.icp_voxel_m)
     return CloudRead(log=log, topic=msgs.topic, ordinals=msgs.ordinals, frame_id=msgs.frame_id, clouds=msgs.clouds,
                      kept=msgs.kept)

@@ -1317,7 +1317,7 @@ PARAM_STAGES = (
 )
 #: Stages whose parameters never enter a compiled program, and single parameters that do not.
 _UNCOMPILED_STAGES = ("reading", "mapping")
-_UNCOMPILED = ("icp_voxel_m", "map_keyframe_m", "map_keyframe_rad", "map_keyframe_s", "map_loop_m", "map_loop_edges",
+_UNCOMPILED = ("icp_voxel_m", "cloud_sampling", "map_keyframe_m", "map_keyframe_rad", "map_keyframe_s", "map_loop_m", "map_loop_edges",
                "map_reach_m")
 
 

@@ -81,8 +81,10 @@ def downsample_to(points: np.ndarray, n: int, rng: np.random.Generator) -> np.nd
     return cents[rng.choice(len(cents), size=n, replace=False)]
 
 
-def scan_points(points: np.ndarray, n_players: int, match_factor: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """One scan's fixed-size point set: ``n_players`` players, then ``match_factor * n_players``
+def scan_points(points: np.ndarray, n_players: int, match_factor: int, seed: int, *,
+                sampling: str = "voxel") -> tuple[np.ndarray, np.ndarray]:
+    """One scan's fixed-size point set: ``n_players`` players (``sampling`` 'voxel':
+    :func:`downsample_to`; 'points': a random subset of the points), then ``match_factor * n_players``
     association candidates (a denser downsampling, so a static player finds a close match in
     another scan; 0 for none: the projective association measures against the range images),
     padded with invalid points where the cloud is smaller.
@@ -94,7 +96,10 @@ def scan_points(points: np.ndarray, n_players: int, match_factor: int, seed: int
     n_cand = n_players * match_factor
     out = np.zeros((n_players + n_cand, 3), np.float32)
     valid = np.zeros(n_players + n_cand, bool)
-    players = downsample_to(points, n_players, rng)
+    if sampling == "points":
+        players = np.asarray(points, np.float64)[rng.choice(len(points), min(n_players, len(points)), replace=False)]
+    else:
+        players = downsample_to(points, n_players, rng)
     cands = downsample_to(points, n_cand, rng) if n_cand else np.zeros((0, 3))
     out[: len(players)], valid[: len(players)] = players, True
     out[n_players : n_players + len(cands)], valid[n_players : n_players + len(cands)] = cands, True
@@ -296,19 +301,21 @@ def cloud_log(
     min_range_m: float = 0.0,
     icp_voxel_m: float = 0.0,
     images: bool = True,
+    sampling: str = "voxel",
 ) -> CloudLog:
     """The :class:`CloudLog` of clouds as read: each cloud voxel-downsampled to ``n_players``
     players and ``match_factor * n_players`` association candidates (:func:`scan_points`,
     seeded by the cloud's index among its topic's messages, so reading a file twice gives the
     same points); the recording's poses, or KISS-ICP poses on the full clouds where it has no
     odometry (``icp_voxel_m`` its voxel size, 0 for its default); with ``images``, the full
-    clouds as :class:`~dynslam_jax.log.RangeImages` for the projective association."""
+    clouds as :class:`~dynslam_jax.log.RangeImages` for the projective association;
+    ``sampling``: how the players are drawn (:func:`scan_points`)."""
     if messages.poses is not None:
         poses, pose_source = messages.poses, messages.pose_source
     else:
         poses = kiss_icp_poses(messages.clouds, max_range_m=max_range_m, min_range_m=min_range_m, voxel_m=icp_voxel_m)
         pose_source = "kiss-icp"
-    pts, valid = zip(*(scan_points(c, n_players, match_factor, seed=int(i))
+    pts, valid = zip(*(scan_points(c, n_players, match_factor, seed=int(i), sampling=sampling)
                        for c, i in zip(messages.clouds, messages.ordinals)))
     images = range_images(messages.clouds, ring_layout(messages.clouds, messages.rings)) if images else None
     return CloudLog(

@@ -70,6 +70,14 @@ class Params:
     cloud_players: int = _field(
         1024, "players per 3D scan: each cloud is voxel-downsampled to this many points", static=True
     )
+    cloud_sampling: str = _field(
+        "voxel",
+        "how each 3D scan's players are drawn: 'voxel', evenly over space (voxel centroids), or "
+        "'points', evenly over its points (a random subset: near surfaces, which hold most points, "
+        "get most players)",
+        static=True,
+        choices=("voxel", "points"),
+    )
     cloud_match_factor: int = _field(
         4,
         "each 3D scan also keeps this many times cloud_players points (a finer downsampling) as "
@@ -579,13 +587,18 @@ class Params:
 
     @classmethod
     def clouds(cls, **changes: Any) -> "Params":
-        """The defaults for voxel-downsampled 3D point clouds. The shipped defaults were tuned
-        on 2D scans, whose endpoints match their companions to about a centimetre; a cloud
-        downsampled to ``cloud_players`` points matches to a fraction of its voxel (tens of
-        centimetres), and a car or a walker moves farther than 0.55 m across a window. So:
-        delta0 = 10 cm, gate 1 m and a start threshold of 2 (chosen on box_scene_3d seeds
-        0-2 of experiments/clouds_preset.py; held back: seeds 3-4)."""
-        return cls(**{**dict(delta0_m=0.1, gate_radius_m=1.0, init_threshold=2.0, search_beams=1), **changes})
+        """The defaults for 3D point clouds (``classify --preset auto`` picks them for a cloud
+        input). The shipped defaults were tuned on 2D scans at 5-10 Hz; a spinning lidar at
+        10 Hz, measured point-to-plane against its companions' range images, wants a longer
+        window (t = 30: +-1.5 s, so that a walker at 0.5 m/s moves farther than the noise), a
+        wider gate (1 m: cars move metres), delta0 = 3 cm, a start threshold of 2, a coherence
+        radius of 0.3 m (a floor or a body is one surface) and one column either side of the
+        point's azimuth (the plane's reach covers the rest; half the time of three). Chosen by
+        ``PYTHONPATH=. python experiments/compare_3d.py`` on the training seeds 1-3 of the lab
+        and street families of ``sim.lidar3d`` (two grid stages, 32 points; mean point AA
+        0.968 there); held back: seeds 11-13 of lab, street and hall (an unseen layout)."""
+        return cls(**{**dict(window=30, delta0_m=0.03, gate_radius_m=1.0, init_threshold=2.0, smooth_radius_m=0.3,
+                             search_beams=1), **changes})
 
     def numeric(self) -> "NumericParams":
         """The numeric parameters as float32 arrays, for the compiled program."""

@@ -649,9 +649,13 @@ def classify_cloud_log(
 ) -> Classification:
     """Classify the players of every scan of a 3D point-cloud log.
 
-    The same features, energy and solvers as for 2D scans, on 3D points: each scan's players
-    are associated with the points of its companion scans, moved into its frame by the poses.
-    Windows go in batches of :func:`chunk_for` (bounded by ``chunk_memory_mb``).
+    The same features, energy and solvers as for 2D scans, on 3D points. With
+    ``association='projective'`` (the default) and the log's range images, each player is
+    looked up in its companions' images and measured point-to-plane, with visibility
+    (:func:`classify_cloud_windows`), after the poses are refined scan to scan
+    (:func:`refine_cloud_poses`, with ``pose_refinement='scan_to_scan'``); with 'nearest',
+    each player is associated with the nearest of its companions' candidate points (the
+    paper's). Windows go in batches of :func:`chunk_for` (bounded by ``chunk_memory_mb``).
 
     Returns:
       :class:`Classification` with labels (n_scans, n_players) int8: 0 static, 1 dynamic,

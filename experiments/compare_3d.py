@@ -40,12 +40,17 @@ N_SCANS = 100
 POSES = "odom"  # the drifting odometry; "true" for the true poses (a diagnostic)
 TRAIN = [(f, s) for f in ("lab", "street") for s in (1, 2, 3)]
 HELD = [(f, s) for f in ("lab", "street", "hall") for s in (11, 12, 13)]
+# The second stage of the choice: the first (window 10/20, delta0 0.05/0.1, start threshold 2/3,
+# coherence radius 0.1/0.3 m; results/compare_3d_stage1.md) put its best at the edges of its
+# grid (window 20, delta0 0.05, threshold 2, radius 0.3), so this one goes beyond them and adds
+# how the players are drawn.
 GRID = {
-    "window": [10, 20],
-    "delta0_m": [0.05, 0.1],
-    "init_threshold": [2.0, 3.0],
-    "smooth_radius_m": [0.1, 0.3],
+    "window": [20, 30],
+    "delta0_m": [0.03, 0.05],
+    "init_threshold": [1.5, 2.0],
+    "cloud_sampling": ["voxel", "points"],
 }
+FIXED = {"smooth_radius_m": 0.3}
 SURF = {name: i for i, name in enumerate(SURFACES)}
 
 
@@ -70,19 +75,17 @@ class Case:
         self.truth = np.concatenate(self.scene.truth)
         self.transient = np.concatenate(self.scene.transient)
         self.surface = np.concatenate(self.scene.surface)
-        self._read = None
-
-    def read(self, params: Params):
-        if self._read is None:
-            self._read = read_cloud_log(self.path, params)
-        return self._read
+        self._read, self._key = None, None
 
     def ours(self, params: Params) -> tuple[np.ndarray, float]:
+        """Per-point labels and the seconds from the file to them (the file is read again
+        where the reading parameters differ from the last read's)."""
         t0 = time.perf_counter()
-        read = read_cloud_log(self.path, params) if self._read is None else self._read
-        res = classify_cloud_log(read.log, params)
-        labels = np.concatenate(cloud_point_labels(read, res.labels))
-        self._read = read
+        key = (params.association, params.cloud_sampling, params.cloud_players)
+        if self._read is None or self._key != key:
+            self._read, self._key = read_cloud_log(self.path, params), key
+        res = classify_cloud_log(self._read.log, params)
+        labels = np.concatenate(cloud_point_labels(self._read, res.labels))
         return labels, time.perf_counter() - t0
 
 
@@ -93,12 +96,12 @@ def mean_aa(rows: list[dict]) -> float:
 def grid(cases: list[Case]) -> tuple[Params, list]:
     table = []
     for values in itertools.product(*GRID.values()):
-        p = Params.clouds(**dict(zip(GRID, values)))
+        p = Params.clouds(**FIXED, **dict(zip(GRID, values)))
         rows = [scores(c.ours(p)[0], c.truth, c.surface) for c in cases]
         table.append((dict(zip(GRID, values)), mean_aa(rows)))
         print(f"  {table[-1][0]}: training mean AA {table[-1][1]:.4f}", flush=True)
     best = max(table, key=lambda r: r[1])
-    return Params.clouds(**best[0]), table
+    return Params.clouds(**FIXED, **best[0]), table
 
 
 def fmt(x: float) -> str:
@@ -127,14 +130,14 @@ def main() -> None:
             lines += ["## Grid on training seeds (mean point AA over lab and street seeds 1-3)", "",
                       "| " + " | ".join(GRID) + " | training AA |", "|" + "---|" * (len(GRID) + 1)]
             lines += ["| " + " | ".join(str(v[k]) for k in GRID) + f" | {aa:.4f} |" for v, aa in table]
-            chosen = {k: getattr(params, k) for k in GRID}
+            chosen = {k: getattr(params, k) for k in (*GRID, *FIXED)}
             lines += ["", f"Chosen: `{json.dumps(chosen)}`", ""]
             (RESULTS / "clouds_preset.json").write_text(json.dumps(chosen, indent=1) + "\n")
         # warm-up (compilation) on the first held-back scene's shapes
         held[0].ours(params)
         header = ("| scene | ours SA | DA | AA | floor / ceiling / wall dynamic | scans/s | DUFOMap SA | DA | AA | "
                   "AA vs transient | floor / ceiling / wall dynamic | scans/s |")
-        lines += ["## Held back (seeds 11-13; hall never used for choosing)", "", header, "|" + "---|" * 13]
+        lines += ["## Held back (seeds 11-13; hall never used for choosing)", "", header, "|" + "---|" * 12]
         agg = {"ours": [], "dufo": []}
         for c in held:
             c._read = None  # time the whole path from the file
@@ -177,7 +180,7 @@ def main() -> None:
             print(lines[-1], flush=True)
         lines += ["", f"Mean held-back AA: ours {mean_aa(agg['ours']):.4f}"
                   + (f", DUFOMap {mean_aa(agg['dufo']):.4f}" if agg["dufo"] else ""),
-                  f"Parameters: `{json.dumps({k: getattr(params, k) for k in GRID})}` (rest: Params.clouds())",
+                  f"Parameters: `{json.dumps({k: getattr(params, k) for k in (*GRID, *FIXED)})}` (rest: Params.clouds())",
                   f"Total {time.perf_counter() - t0:.0f} s."]
     args.out.write_text("\n".join(lines) + "\n")
     print("\n".join(lines[-3:]))

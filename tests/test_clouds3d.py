@@ -110,7 +110,7 @@ def test_projective_association_keeps_the_floor_static(floor_scene):
     (Measuring the projective association point to point instead of along the plane's normal
     labels about a third of the floor dynamic here, and fails this test.)"""
     log, ok, truth, floor = floor_scene
-    params = Params.clouds(window=8)
+    params = Params.clouds(window=8, delta0_m=0.1)  # a short scene of 16 scans: a short window, a looser delta
     lab = classify_cloud_log(log, params).labels
     assert (lab[floor] == 1).mean() < 0.01
     assert (lab[ok & (truth == 0)] == 0).mean() > 0.99
@@ -214,17 +214,38 @@ def test_simulate_classify_score_a_3d_scene_per_point(tmp_path):
     t = read_labels(truth)
     assert len(t.point_labels) == 24 and (np.concatenate(t.point_labels) == 1).any()
     out = tmp_path / "lab.labels.npz"
-    res = runner.invoke(app, ["classify", str(log), "-o", str(out), "-q", "--cloud-players", "512", "--window", "8"])
+    res = runner.invoke(app, ["classify", str(log), "-o", str(out), "-q", "--cloud-players", "512", "--window", "12"])
     assert res.exit_code == 0, res.output
     assert "preset 'clouds'" in res.output
     assert [len(a) for a in read_labels(out).point_labels] == [len(a) for a in t.point_labels]
     res = runner.invoke(app, ["score", str(truth), str(out), "--json"])
     assert res.exit_code == 0, res.output
     points = json.loads(res.output)["points"]
-    assert points["sa"] > 0.95 and points["da"] > 0.5
+    assert points["sa"] > 0.95 and points["da"] > 0.75  # measured 0.970 / 0.852
     # a prediction for other clouds is refused with one line naming it
     other = tmp_path / "other.npz"
     write_labels(other, np.zeros((24, 4), np.int8), np.arange(24.0), "{}",
                  point_labels=[np.zeros(3, np.int8)] * 24)
     res = runner.invoke(app, ["score", str(truth), str(other)])
     assert res.exit_code != 0 and "other.npz: point labels" in res.output
+
+
+def test_scan_to_scan_alignment_undoes_odometry_drift(floor_scene):
+    """Odometry whose heading drifts by 0.03 rad a scan moves walls 10 m away by 30 cm a scan:
+    refined scan to scan (the default) the static world stays static; from the odometry as it
+    is, much of it is labelled dynamic."""
+    log, ok, truth, _ = floor_scene
+    drifted = log.poses.copy()
+    for k in range(log.n_scans):
+        yaw = 0.03 * k
+        R = np.array([[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+        drifted[k, :3, :3] = R @ log.poses[k, :3, :3]
+    import dataclasses
+
+    bad = dataclasses.replace(log, poses=drifted)
+    params = Params.clouds(window=8, delta0_m=0.1)  # a short scene of 16 scans: a short window, a looser delta
+    static = ok & (truth == 0)
+    refined = classify_cloud_log(bad, params).labels
+    raw = classify_cloud_log(bad, params.replace(pose_refinement="odometry")).labels
+    assert (refined[static] == 1).mean() < 0.02
+    assert (raw[static] == 1).mean() > 0.1

@@ -296,7 +296,7 @@ def test_3d_box_is_dynamic_with_kiss_icp_poses(scene3d, tmp_path):
     moved = log.poses[-1, :3, 3]
     assert moved[0] > 0.5 * truth_rel[-1, 0, 3]  # KISS-ICP tracked the drive (not identity poses)
     assert np.abs(log.poses[:, :3, 3] - truth_rel[:, :3, 3]).max() < 0.25
-    params = Params.clouds(window=4)
+    params = Params.clouds(window=4, delta0_m=0.1)  # 8 scans: a short window, a looser delta
     labels = classify_cloud_log(log, params).labels
     truth = np.concatenate(_truth_of_players(scene3d, log))
     lab = labels.ravel()
@@ -311,15 +311,16 @@ def test_3d_box_is_dynamic_with_kiss_icp_poses(scene3d, tmp_path):
     np.testing.assert_allclose(with_odom.log.poses, scene3d.poses, atol=1e-9)
     out, npz = tmp_path / "lidar.out.mcap", tmp_path / "lidar.npz"
     # no --preset: a point-cloud input gets the cloud preset (auto), and the run says so
-    flags = ["-q", "--window", "4", "--cloud-players", "512"]
+    flags = ["-q", "--window", "4", "--delta0-m", "0.1", "--cloud-players", "512"]
     for target in (out, npz):
         res = runner.invoke(app, ["classify", str(odom), "-o", str(target), *flags])
         assert res.exit_code == 0, res.output
         assert "preset 'clouds'" in res.output
     written = read_labels(npz)
-    used = written.params  # the cloud preset, then --window on top of it
-    assert used["delta0_m"] == Params.clouds().delta0_m and used["gate_radius_m"] == Params.clouds().gate_radius_m
-    assert used["window"] == 4 and used["init_threshold"] == Params.clouds().init_threshold
+    used = written.params  # the cloud preset, then --window and --delta0-m on top of it
+    assert used["gate_radius_m"] == Params.clouds().gate_radius_m and used["search_beams"] == Params.clouds().search_beams
+    assert used["window"] == 4 and used["delta0_m"] == 0.1 and used["init_threshold"] == Params.clouds().init_threshold
+    assert used["smooth_radius_m"] == Params.clouds().smooth_radius_m != Params().smooth_radius_m
     # every input point has a label, scan by scan, in the input's order: its nearest player's
     points = written.point_labels
     assert [len(p) for p in points] == [len(c) for c in scene3d.clouds]

@@ -80,7 +80,7 @@ def test_a_threshold_no_displacement_can_reach_is_refused(tmp_path):
                               "--gate-radius-m", "0.5", "--delta0-m", "0.2", "--init-threshold", "3"])
     assert res.exit_code == 1 and "no displacement can reach the threshold" in res.output
     assert not (tmp_path / "o.npz").exists()
-    assert Params.clouds(window=3).window == 3 and Params.clouds().delta0_m == 0.1
+    assert Params.clouds(window=3).window == 3 and Params.clouds().delta0_m == 0.03
 
 
 def test_params_validation_and_files(tmp_path):
