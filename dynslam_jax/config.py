@@ -595,7 +595,7 @@ class Params:
         radius of 0.3 m (a floor or a body is one surface) and one column either side of the
         point's azimuth (the plane's reach covers the rest; half the time of three). Chosen by
         ``PYTHONPATH=. python experiments/compare_3d.py`` on the training seeds 1-3 of the lab
-        and street families of ``sim.lidar3d`` (two grid stages, 32 points; mean point AA
+        and street families of ``sim.lidar3d`` (three grid stages, 38 points; mean point AA
         0.968 there); held back: seeds 11-13 of lab, street and hall (an unseen layout)."""
         return cls(**{**dict(window=30, delta0_m=0.03, gate_radius_m=1.0, init_threshold=2.0, smooth_radius_m=0.3,
                              search_beams=1), **changes})

@@ -40,17 +40,17 @@ N_SCANS = 100
 POSES = "odom"  # the drifting odometry; "true" for the true poses (a diagnostic)
 TRAIN = [(f, s) for f in ("lab", "street") for s in (1, 2, 3)]
 HELD = [(f, s) for f in ("lab", "street", "hall") for s in (11, 12, 13)]
-# The second stage of the choice: the first (window 10/20, delta0 0.05/0.1, start threshold 2/3,
+# The third stage of the choice. The first (window 10/20, delta0 0.05/0.1, start threshold 2/3,
 # coherence radius 0.1/0.3 m; results/compare_3d_stage1.md) put its best at the edges of its
-# grid (window 20, delta0 0.05, threshold 2, radius 0.3), so this one goes beyond them and adds
-# how the players are drawn.
+# grid; the second (window 20/30, delta0 0.03/0.05, threshold 1.5/2, voxel or point players;
+# results/compare_3d_stage2.md) chose window 30, delta0 0.03, threshold 2, voxel players; this
+# one varies how delta grows with the distance travelled and with the range (a fast sensor sees
+# a surface from viewpoints metres apart).
 GRID = {
-    "window": [20, 30],
-    "delta0_m": [0.03, 0.05],
-    "init_threshold": [1.5, 2.0],
-    "cloud_sampling": ["voxel", "points"],
+    "delta_per_m": [0.01, 0.03, 0.05],
+    "delta_per_range": [0.001761, 0.005],
 }
-FIXED = {"smooth_radius_m": 0.3}
+FIXED = {"window": 30, "delta0_m": 0.03, "init_threshold": 2.0, "cloud_sampling": "voxel", "smooth_radius_m": 0.3}
 SURF = {name: i for i, name in enumerate(SURFACES)}
 
 
