@@ -1488,6 +1488,14 @@ def _interruptible(fn):
     def on_sigint(signum, frame):
         global _interrupted
         _interrupted = True
+        # Inside a garbage-collector callback (JAX frees XLA buffers from one) an exception
+        # cannot propagate: Python prints it as a traceback and goes on. There the flag alone
+        # stops the command, at its next progress step (_check_interrupted).
+        f = frame
+        while f is not None:
+            if f.f_code.co_name == "_xla_gc_callback":
+                return
+            f = f.f_back
         raise KeyboardInterrupt
 
     @functools.wraps(fn)

@@ -702,7 +702,9 @@ def test_ctrl_c_leaves_no_partial_output_and_a_rerun_completes(tmp_path):
     _, rest = proc.communicate(timeout=120)
     err = seen + rest
     assert proc.returncode == 130, (seen[-300:], err.decode())
-    assert b"Traceback" not in err and b"interrupted" in err, err.decode(errors="replace")[-4000:]
+    text = err.decode(errors="replace")
+    assert "Traceback" not in text, text[text.find("Traceback"):][:4000]
+    assert "interrupted" in text, text[-2000:]
     assert _files(tmp_path) == {"long.log"}  # no output, no temporary
     rerun = subprocess.run(cmd + ["-q"], capture_output=True, env=env, timeout=300)
     assert rerun.returncode == 0, rerun.stderr.decode()
