@@ -728,13 +728,9 @@ def simulate(
 
 def _simulate_3d(scene: str, seed: int, output: Path, overrides: dict[str, str]) -> None:
     """dynslam simulate for a ring-lidar family: SCENE-seedN.mcap and SCENE-seedN.truth.npz."""
-    import json
-
-    import numpy as np
-
     from .errors import DynslamError
-    from .io.labels import write_labels
-    from .sim.lidar3d import ring_scene, write_ring_scene_mcap
+    from .sim.io import write_ring_scene
+    from .sim.lidar3d import ring_scene
 
     known = {"n_scans": int, "rings": int}
     unknown = set(overrides) - set(known)
@@ -746,16 +742,8 @@ def _simulate_3d(scene: str, seed: int, output: Path, overrides: dict[str, str])
         _fail(f"--set: expected whole numbers for {', '.join(overrides)}")
     try:
         sc = ring_scene(scene[:-2], seed, **opts)
-        stem = f"{scene}-seed{seed}"
-        output.mkdir(parents=True, exist_ok=True)
-        log, truth = output / f"{stem}.mcap", output / f"{stem}.truth.npz"
-        write_ring_scene_mcap(sc, log, poses="odom")
-        width = max(len(c) for c in sc.clouds)
-        padded = np.full((len(sc.clouds), width), -1, np.int8)
-        for k, t in enumerate(sc.truth):
-            padded[k, :len(t)] = t
-        write_labels(truth, padded, sc.stamps, json.dumps({"scene": scene, "seed": seed, "overrides": overrides,
-                                                           "truth": True}, sort_keys=True), point_labels=sc.truth)
+        paths = write_ring_scene(sc, output, f"{scene}-seed{seed}",
+                                 {"scene": scene, "seed": seed, "overrides": overrides, "truth": True})
     except DynslamError as err:
         _fail(str(err))
     except OSError as err:
@@ -763,8 +751,8 @@ def _simulate_3d(scene: str, seed: int, output: Path, overrides: dict[str, str])
     n = sum(len(c) for c in sc.clouds)
     moving = sum(int((t == 1).sum()) for t in sc.truth)
     typer.echo(f"{scene} seed {seed}: {len(sc.clouds)} clouds, {n} points, {moving} on moving objects")
-    typer.echo(f"log: {log}")
-    typer.echo(f"truth: {truth}")
+    for kind, path in paths.items():
+        typer.echo(f"{kind}: {path}")
 
 
 # ------------------------------------------------------------------------------ score
@@ -1483,6 +1471,7 @@ def _check_interrupted() -> None:
 def _interruptible(fn):
     """Ctrl-C inside a command: one line on stderr and exit status 130. Outputs are written
     atomically, so an interrupted command leaves none half-written (and no temporary)."""
+    import gc
     import signal
 
     def on_sigint(signum, frame):
@@ -1491,9 +1480,10 @@ def _interruptible(fn):
         # Inside a garbage-collector callback (JAX frees XLA buffers from one) an exception
         # cannot propagate: Python prints it as a traceback and goes on. There the flag alone
         # stops the command, at its next progress step (_check_interrupted).
+        callbacks = {getattr(cb, "__code__", None) for cb in gc.callbacks}
         f = frame
         while f is not None:
-            if f.f_code.co_name == "_xla_gc_callback":
+            if f.f_code in callbacks:
                 return
             f = f.f_back
         raise KeyboardInterrupt

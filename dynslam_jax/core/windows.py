@@ -176,6 +176,13 @@ def gather_map_windows(log: LaserLog, ref: np.ndarray, nbr: np.ndarray, labels: 
     return batch
 
 
+def _travelled_3d(poses: np.ndarray, ref: np.ndarray, nbr: np.ndarray) -> np.ndarray:
+    """(W, t) float32 distance travelled along sensor poses (S, 4, 4) between each reference
+    scan ``ref`` (W,) and its companions ``nbr`` (W, t), metres (:func:`path_length` in 3D)."""
+    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poses[:, :3, 3], axis=0), axis=1))])
+    return np.abs(cum[nbr] - cum[ref][:, None]).astype(np.float32)
+
+
 class PointWindowBatch(NamedTuple):
     """A batch of C windows of 3D points: N players per reference scan, t companions of M points."""
 
@@ -201,8 +208,6 @@ def gather_point_windows(
     The rigid motions are applied in float64 (as :func:`relative_poses` does in 2D), so the
     float32 points the compiled program sees are sensor-sized.
     """
-    steps = np.linalg.norm(np.diff(poses[:, :3, 3], axis=0), axis=1)
-    cum = np.concatenate([[0.0], np.cumsum(steps)])
     rel = np.linalg.inv(poses[ref])[:, None] @ poses[nbr]  # (W, t, 4, 4)
     p = np.einsum("wtij,wtmj->wtmi", rel[..., :3, :3], points[nbr].astype(np.float64)) + rel[:, :, None, :3, 3]
     batch = PointWindowBatch(
@@ -210,7 +215,7 @@ def gather_point_windows(
         q_valid=valid[ref, :n_players],
         p=p.astype(np.float32),
         p_valid=valid[nbr],
-        travelled_m=np.abs(cum[nbr] - cum[ref][:, None]).astype(np.float32),
+        travelled_m=_travelled_3d(poses, ref, nbr),
     )
     n = len(ref)
     if pad_to is not None and pad_to > n:
@@ -248,15 +253,13 @@ def gather_cloud_windows(
     span = int(nbr.max()) + 1 - lo
     if span > slab_scans:
         raise ValueError(f"windows span {span} scans, more than the slab's {slab_scans}")
-    steps = np.linalg.norm(np.diff(poses[:, :3, 3], axis=0), axis=1)
-    cum = np.concatenate([[0.0], np.cumsum(steps)])
     rel = np.linalg.inv(poses[nbr]) @ poses[ref][:, None]  # (W, t, 4, 4): reference -> companion
     batch = CloudWindowBatch(
         q=points[ref, :n_players],
         q_valid=valid[ref, :n_players],
         scans=(nbr - lo).astype(np.int32),
         rel=rel.astype(np.float32),
-        travelled_m=np.abs(cum[nbr] - cum[ref][:, None]).astype(np.float32),
+        travelled_m=_travelled_3d(poses, ref, nbr),
     )
     n = len(ref)
     if pad_to > n:

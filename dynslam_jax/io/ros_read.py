@@ -513,53 +513,47 @@ class CloudRead:
     kept: list | None = None  # per scan (m_all,) bool: which of the message's points were read
 
 
-def cloud_xyz(msg, path: Path | str = "<message>", where: str = "", *, every: bool = False) -> np.ndarray:
-    """(m, 3) float64 finite x, y, z points of a decoded PointCloud2 message (``every``: all
-    of its points in their order, NaN and infinite ones too)."""
+def _cloud_fields(msg, path: Path | str, where: str, *, ring: bool) -> tuple[np.ndarray, np.ndarray | None]:
+    """Every point of a decoded PointCloud2 message, in order, read in one pass: (m, 3) float64
+    x, y, z (NaN and infinite ones too) and, with ``ring`` and an integer ``ring`` field, its
+    (m,) int64 values (else None)."""
     fields = {f.name: f for f in msg.fields}
     missing = [n for n in "xyz" if n not in fields]
     if missing:
         raise LogFormatError(path, f"{where}PointCloud2 has no {', '.join(missing)} field; expected x, y, z")
     end = ">" if msg.is_bigendian else "<"
-    formats = []
+    names, formats = [], []
     for n in "xyz":
         dt = POINTFIELD_DTYPES.get(int(fields[n].datatype))
         if dt is None:
             raise LogFormatError(path, f"{where}PointCloud2 field {n} has unknown datatype {fields[n].datatype}")
+        names.append(n)
         formats.append(end + dt)
+    ring_dt = POINTFIELD_DTYPES.get(int(fields["ring"].datatype)) if ring and "ring" in fields else None
+    if ring_dt is not None and ring_dt[0] in "iu":
+        names.append("ring")
+        formats.append(end + ring_dt)
     step, width, height = int(msg.point_step), int(msg.width), int(msg.height)
-    data = bytes(msg.data)
     if width * height == 0:
-        return np.zeros((0, 3))
+        return np.zeros((0, 3)), (np.zeros(0, np.int64) if "ring" in names else None)
+    data = bytes(msg.data)
     row = int(msg.row_step) or step * width
     if step <= 0 or len(data) < row * (height - 1) + step * width:
         raise LogFormatError(
             path, f"{where}PointCloud2 data has {len(data)} bytes, expected {height} rows of {row} bytes"
         )
-    dtype = np.dtype({"names": list("xyz"), "formats": formats, "offsets": [int(fields[n].offset) for n in "xyz"], "itemsize": step})
-    rows = [np.frombuffer(data, dtype, count=width, offset=r * row) for r in range(height)]
-    pts = np.concatenate(rows)
+    dtype = np.dtype({"names": names, "formats": formats, "offsets": [int(fields[n].offset) for n in names],
+                      "itemsize": step})
+    pts = np.concatenate([np.frombuffer(data, dtype, count=width, offset=r * row) for r in range(height)])
     xyz = np.stack([pts["x"], pts["y"], pts["z"]], axis=1).astype(np.float64)
+    return xyz, (pts["ring"].astype(np.int64) if "ring" in names else None)
+
+
+def cloud_xyz(msg, path: Path | str = "<message>", where: str = "", *, every: bool = False) -> np.ndarray:
+    """(m, 3) float64 finite x, y, z points of a decoded PointCloud2 message (``every``: all
+    of its points in their order, NaN and infinite ones too)."""
+    xyz, _ = _cloud_fields(msg, path, where, ring=False)
     return xyz if every else xyz[np.all(np.isfinite(xyz), axis=1)]
-
-
-def cloud_rings(msg) -> np.ndarray | None:
-    """(m,) int64 ``ring`` field of a decoded PointCloud2 (every point, in order), or None
-    where it has none (or the field is not an integer)."""
-    fields = {f.name: f for f in msg.fields}
-    f = fields.get("ring")
-    dt = POINTFIELD_DTYPES.get(int(f.datatype)) if f is not None else None
-    if dt is None or dt[0] not in "iu" or int(msg.width) * int(msg.height) == 0:
-        return None
-    end = ">" if msg.is_bigendian else "<"
-    step, width, height = int(msg.point_step), int(msg.width), int(msg.height)
-    row = int(msg.row_step) or step * width
-    data = bytes(msg.data)
-    if len(data) < row * (height - 1) + step * width:
-        return None
-    dtype = np.dtype({"names": ["ring"], "formats": [end + dt], "offsets": [int(f.offset)], "itemsize": step})
-    return np.concatenate([np.frombuffer(data, dtype, count=width, offset=r * row)["ring"] for r in range(height)]
-                          ).astype(np.int64)
 
 
 def read_clouds(
@@ -579,13 +573,12 @@ def read_clouds(
     stamps, clouds, kept, rings, frame = [], [], [], [], None
     for k, (_, log_time, msg) in enumerate(src.decoded([topic])):
         with message_fields(path, topic, log_time):
-            xyz = cloud_xyz(msg, path, f"{topic} message {k + 1}: ", every=True)
+            xyz, ring = _cloud_fields(msg, path, f"{topic} message {k + 1}: ", ring=True)
             with np.errstate(invalid="ignore"):
                 rng = np.linalg.norm(xyz, axis=1)
                 keep = np.all(np.isfinite(xyz), axis=1) & (rng > min_range_m) & (rng < max_range_m)
             clouds.append(xyz[keep])
             kept.append(keep)
-            ring = cloud_rings(msg)
             rings.append(None if ring is None else ring[keep])
             stamps.append(_stamp(msg.header, log_time))
             frame = frame if frame is not None else _frame(msg.header.frame_id)

@@ -18,7 +18,7 @@ from ..io.text import beam_angles, write_text_log
 from ..log import LaserLog
 from .demo import Scene
 
-__all__ = ["write_scene", "write_tum", "scene_paths", "log_suffix"]
+__all__ = ["write_scene", "write_ring_scene", "write_tum", "scene_paths", "log_suffix"]
 
 
 def log_suffix(log: LaserLog) -> str:
@@ -64,4 +64,24 @@ def write_scene(scene: Scene, directory: str | Path, stem: str, description: dic
         write_labels(paths["truth"], scene.truth, scene.log.stamps, json.dumps(description, sort_keys=True),
                      map_labels=scene.map_truth)
         write_tum(paths["poses"], scene.log.stamps, scene.true_poses)
+    return paths
+
+
+def write_ring_scene(scene, directory: str | Path, stem: str, description: dict) -> dict[str, Path]:
+    """Write a ring-lidar scene (:class:`~dynslam_jax.sim.lidar3d.RingScene`) under
+    ``directory`` as ``stem.mcap`` (PointCloud2 on /points, the drifting odometry on /odom) and
+    ``stem.truth.npz`` (labels contract: ``point_labels`` the per-point motion truth, each
+    cloud's points in order; ``labels`` the same, one row per cloud padded with -1), both or
+    neither. Returns the paths by kind ('log', 'truth')."""
+    from .lidar3d import write_ring_scene_mcap
+
+    paths = {k: v for k, v in scene_paths(directory, stem, ".mcap").items() if k != "poses"}
+    width = max(len(c) for c in scene.clouds)
+    padded = np.full((len(scene.clouds), width), -1, np.int8)
+    for k, t in enumerate(scene.truth):
+        padded[k, :len(t)] = t
+    with all_or_nothing(directory):
+        write_ring_scene_mcap(scene, paths["log"], poses="odom")
+        write_labels(paths["truth"], padded, scene.stamps, json.dumps(description, sort_keys=True),
+                     point_labels=scene.truth)
     return paths
