@@ -14,13 +14,51 @@ Public API (stable):
 * :class:`Stream` -- label scans as they arrive (``push``/``flush``), the labels of ``classify_log``.
 """
 
-from .config import DEFAULT_PARAMS, NumericParams, Params
-from .errors import ConfigError, DynslamError, DynslamWarning, InputError, LogFormatError
-from .io import read_labels, read_log, write_labels, write_log, write_text_log
-from .log import CloudLog, LaserLog
-from .pipeline import Classification, classify, classify_cloud_log, classify_log
-from .online import LabelledScan, Stream
-from .solvers import BASELINES, SOLVERS, SolveResult, solve
+import importlib
+
+#: public name -> the module that defines it. Imported on first use (PEP 562), so that
+#: ``import dynslam_jax`` and ``dynslam --help`` do not import JAX.
+_EXPORTS = {
+    "DEFAULT_PARAMS": ".config",
+    "NumericParams": ".config",
+    "Params": ".config",
+    "ConfigError": ".errors",
+    "DynslamError": ".errors",
+    "DynslamWarning": ".errors",
+    "InputError": ".errors",
+    "LogFormatError": ".errors",
+    "read_labels": ".io",
+    "read_log": ".io",
+    "write_labels": ".io",
+    "write_log": ".io",
+    "write_text_log": ".io",
+    "CloudLog": ".log",
+    "LaserLog": ".log",
+    "Classification": ".pipeline",
+    "classify": ".pipeline",
+    "classify_cloud_log": ".pipeline",
+    "classify_log": ".pipeline",
+    "LabelledScan": ".online",
+    "Stream": ".online",
+    "BASELINES": ".solvers",
+    "SOLVERS": ".solvers",
+    "SolveResult": ".solvers",
+    "solve": ".solvers",
+}
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(module, __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))
+
 
 __all__ = [
     "BASELINES",

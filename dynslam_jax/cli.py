@@ -26,7 +26,27 @@ def _no_bool_metavar(params: list) -> list:
     return params
 
 
+def _reflow(doc: str) -> str:
+    """A command's help as rich shows it: the lines of each paragraph joined (rich keeps a
+    docstring's line breaks, which break lines mid-phrase at another width); a paragraph of
+    indented lines (examples) stays as written."""
+    paragraphs = inspect.cleandoc(doc).split("\n\n")
+    out = []
+    for para in paragraphs:
+        lines = para.split("\n")
+        if all(line.startswith((" ", "\b")) for line in lines if line.strip()):
+            out.append(para)
+        else:
+            out.append(" ".join(line.strip() for line in lines))
+    return "\n\n".join(out)
+
+
 class _Command(typer.core.TyperCommand):
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        if self.help:
+            self.help = _reflow(self.help)
+
     def get_params(self, ctx):
         return _no_bool_metavar(super().get_params(ctx))
 
@@ -503,13 +523,15 @@ def classify(**kwargs: Any) -> None:
 
       dynslam classify logs/*.log -o labels/ --window 10 --delta0-m 0.08
 
-      dynslam classify logs/ -o labels/ --jobs 4          (every log in the directory)
+      # every log in the directory
+      dynslam classify logs/ -o labels/ --jobs 4
 
       dynslam classify 'fleet/**/*.log' -o labels/ --ray-address auto
 
       dynslam classify run.mcap -o run.labelled.mcap --scan-topic /scan
 
-      dynslam classify lidar.mcap -o lidar.labels.npz --cloud-players 2048   (clouds: preset clouds)
+      # a point cloud: the clouds preset, picked from the input
+      dynslam classify lidar.mcap -o lidar.labels.npz --cloud-players 2048
 
     Two labels per beam: [cyan]labels[/cyan] (1: moving within its window of scans) and
     [cyan]map_labels[/cyan] (1: not a permanent part of the world: moving now, or where other
@@ -689,7 +711,8 @@ def simulate(
 
       dynslam simulate rooms -o scenes --seed 3 --set sensor=default
 
-      dynslam simulate lab3d -o scenes --seed 11        (a 16-ring lidar: .mcap + per-point truth)
+      # a 16-ring lidar: .mcap + per-point truth
+      dynslam simulate lab3d -o scenes --seed 11
     """
     from .errors import DynslamError
     from .sim import SCENES, make_scene, scene_params, write_scene
@@ -773,7 +796,8 @@ def score(
 
     [bold]Example[/bold]
 
-      dynslam score scenes/crowd-seed3.truth.npz labels/crowd-seed3.labels.npz --json
+      dynslam score scenes/crowd-seed3.truth.npz \\
+          labels/crowd-seed3.labels.npz --json
     """
     import json
 
@@ -841,9 +865,11 @@ def sweep_command(
 
       dynslam sweep --list
 
-      dynslam sweep scenes/crowd-seed3.log --grid delta0_m=0.02:0.2:8 --grid gate_radius_m=0.5:1.5:8 -o crowd.csv
+      dynslam sweep scenes/crowd-seed3.log -o crowd.csv \\
+          --grid delta0_m=0.02:0.2:8 --grid gate_radius_m=0.5:1.5:8
 
-      dynslam sweep robotdata1.log -g init_threshold=0.5:3:16 -o r1.csv --set window=10
+      dynslam sweep robotdata1.log -o r1.csv \\
+          -g init_threshold=0.5:3:16 --set window=10
     """
     import math
 
@@ -952,9 +978,11 @@ def tune(
 
     [bold]Examples[/bold]
 
-      dynslam tune -o tuned.json --start paper --steps 200 && dynslam classify run.log -o run.npz --config tuned.json
+      dynslam tune -o tuned.json --start paper --steps 200 && \\
+          dynslam classify run.log -o run.npz --config tuned.json
 
-      dynslam tune -o map.json --objective map --scenes revisit,rooms --steps 100
+      dynslam tune -o map.json --objective map \\
+          --scenes revisit,rooms --steps 100
     """
     import math
 
@@ -1144,13 +1172,17 @@ def stream_command(
 
     [bold]Examples[/bold]
 
-      dynslam stream robotdata1.log -o r1.stream.mcap                 (at the recorded rate)
+      # at the recorded rate
+      dynslam stream robotdata1.log -o r1.stream.mcap
 
-      dynslam stream robotdata1.log -o r1.stream.mcap --rate 0        (as fast as possible)
+      # as fast as possible
+      dynslam stream robotdata1.log -o r1.stream.mcap --rate 0
 
-      dynslam stream run.mcap -o run.stream.mcap --set window_placement=past   (no waiting)
+      # no waiting
+      dynslam stream run.mcap -o run.stream.mcap --set window_placement=past
 
-      dynslam stream robotdata1.log -o r1.mcap --map --serve --wait 30   (open ws://127.0.0.1:8765 in Foxglove)
+      # open ws://127.0.0.1:8765 in Foxglove
+      dynslam stream robotdata1.log -o r1.mcap --map --serve --wait 30
 
     Each scan is labelled as soon as its window is complete: with centred windows (the default)
     t/2 scans after it, with [cyan]--set window_placement=past[/cyan] at once. The labels are
@@ -1263,7 +1295,8 @@ def eval_traj(
 
     [bold]Example[/bold]
 
-      dynslam simulate crowd -o sim && dynslam map sim/crowd-seed0.log -o map && dynslam eval-traj sim/crowd-seed0.tum map/trajectory.tum
+      dynslam simulate crowd -o sim && dynslam map sim/crowd-seed0.log -o map && \\
+          dynslam eval-traj sim/crowd-seed0.tum map/trajectory.tum
     """
     from .errors import DynslamError
     from .io.tum import read_tum
@@ -1346,9 +1379,11 @@ def list_params(
 
       dynslam params | grep -A1 delta0_m
 
-      dynslam params --config paper.json          (which parameters act under that configuration)
+      # which parameters act under that configuration
+      dynslam params --config paper.json
 
-      dynslam classify run.log -o run.npz --delta0-m 0.05 --window 10      (set any as a flag)
+      # set any as a flag
+      dynslam classify run.log -o run.npz --delta0-m 0.05 --window 10
     """
     typer.echo("Every parameter by stage: NAME = DEFAULT, then its meaning. Set them as classify flags "
                "(--delta0-m 0.05), in a --config JSON/TOML file, or with sweep --set NAME=VALUE.")
@@ -1415,11 +1450,14 @@ def show(
 
       dynslam show robotdata1.labels.npz robotdata1.log -o r1.png
 
-      dynslam show robotdata1.labels.npz robotdata1.log -o r1-zoom.png --scans 389:419
+      dynslam show robotdata1.labels.npz robotdata1.log -o r1-zoom.png \\
+          --scans 389:419
 
-      dynslam show robotdata1.labels.npz robotdata1.log -o r1-door.png --around -2,-2,3
+      dynslam show robotdata1.labels.npz robotdata1.log -o r1-door.png \\
+          --around -2,-2,3
 
-      dynslam show sim/crowd-seed11.labels.npz sim/crowd-seed11.log --truth sim/crowd-seed11.truth.npz -o crowd.png
+      dynslam show sim/crowd-seed11.labels.npz sim/crowd-seed11.log \\
+          --truth sim/crowd-seed11.truth.npz -o crowd.png
     """
     import math
 

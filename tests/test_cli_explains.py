@@ -44,6 +44,16 @@ def test_every_help_has_an_example_and_nothing_cut(command, columns):
     assert "…" not in res.output, f"{command} --help cuts a default or a name at {columns} columns"
     assert "<bool>" not in res.output
     assert max(len(line) for line in res.output.splitlines()) <= int(columns)
+    # the description wraps at the terminal's width, not at the docstring's line breaks, and
+    # no example line runs over into the next one
+    text = res.output.split("╭")[0].splitlines()
+    for line, nxt in zip(text, text[1:]):
+        if not nxt.strip() or nxt.startswith("   "):
+            continue
+        assert not (line.strip() and line.startswith("   ")), f"{command}: example wraps at {columns}: {line!r} / {nxt!r}"
+        if line.strip():
+            fits = len(line.rstrip()) + 1 + len(nxt.split()[0]) < int(columns)
+            assert not fits, f"{command}: line broken mid-phrase at {columns}: {line!r} / {nxt!r}"
 
 
 def test_top_level_help_lists_every_command_without_types_for_flags():
