@@ -873,7 +873,6 @@ def sweep_command(
     """
     import math
 
-    from .config import Params
     from .errors import DynslamError, InputError
     from .io import read_labels, read_log
     from .sweep import numeric_parameters, parse_grid, sweep_logs, write_sweep

@@ -25,6 +25,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .errors import ConfigError
+from .solvers.methods import BASELINES, METHODS, SOLVERS
 
 __all__ = ["Params", "NumericParams", "NUMERIC_UNITS", "DEFAULT_PARAMS"]
 
@@ -490,9 +491,6 @@ class Params:
         for name, ok in checks.items():
             if not ok:
                 raise ConfigError(f"parameter {name}={getattr(self, name)!r} is out of range")
-        # Solvers register themselves on import; validate lazily to avoid an import cycle.
-        from .solvers import BASELINES, SOLVERS
-
         if self.solver not in SOLVERS + BASELINES:
             raise ConfigError(f"parameter solver={self.solver!r}: expected a minimiser, one of {SOLVERS}, "
                               f"or a baseline, one of {BASELINES}")
@@ -512,18 +510,20 @@ class Params:
                 out.setdefault(n, why)
 
         solver = self.solver
-        uses_start = solver in ("icm", "icm_random", "icm_parallel", "mean_field", "relaxation", "threshold")
+        method = METHODS[solver]
+        uses_start = method.uses_start
         mark(("mf_temperature", "mf_prior"), "read only by the differentiable surrogate of dynslam tune")
-        if solver not in ("icm", "icm_random"):
-            mark(("max_sweeps",), f"only icm and icm_random count sweeps; solver {solver!r} has its own bound")
-        energy_free = solver in ("threshold", "kmeans")
+        if not method.counts_sweeps:
+            counting = " and ".join(m.name for m in METHODS.values() if m.counts_sweeps)
+            mark(("max_sweeps",), f"only {counting} count sweeps; solver {solver!r} has its own bound")
+        energy_free = not method.uses_energy
         if energy_free:
             mark(("pair_weight", "pair_normalise", "propensity_cap", "field_weight", "field_cap", "smooth_weight",
                   "smooth_radius_m", "smooth_per_range", "smooth_contrast", "smooth_span", "nonempty"),
                  f"baseline {solver!r} does not minimise the energy")
         if not uses_start:
             mark(("init",), f"solver {solver!r} does not start from the initial labels")
-        if not uses_start and (self.field_weight == 0 or energy_free) and solver != "threshold":
+        if not uses_start and (self.field_weight == 0 or energy_free):
             mark(("init_threshold",), f"solver {solver!r} does not start from the threshold and the field is off")
         if self.field_weight == 0:
             mark(("field_cap",), "field_weight is 0")
@@ -546,7 +546,7 @@ class Params:
                        "map_motion_weight")
         if not self.map_labels:
             mark(map_numeric + ("map_solver", "map_companions"), "map_labels is off")
-        elif (self.map_solver or solver) in ("threshold", "kmeans"):
+        elif not METHODS[self.map_solver or solver].uses_energy:
             mark(("map_smooth_weight",), f"the map energy's solver {self.map_solver or solver!r} does not minimise it")
         return out
 

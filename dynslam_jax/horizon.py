@@ -179,7 +179,6 @@ def map_poses(log: LaserLog, params) -> MapPoses:
     agree across the whole log (see the module docstring)."""
     from .poses import align_pairs
 
-    n = log.n_scans
     chain = log.laser_poses
     # keyframes of the graph by motion only: a robot standing still adds no drift to correct
     kf = keyframes(chain, log.stamps, step_m=params.map_keyframe_m, step_rad=params.map_keyframe_rad,

@@ -24,7 +24,7 @@ from .errors import ConfigError, InputError
 from .log import CloudLog, LaserLog
 from .poses import prepare_log
 from .solvers import solve_couplings
-from .solvers.base import REGISTRY
+from .solvers.methods import METHODS
 
 __all__ = [
     "Classification", "classify", "classify_log", "classify_cloud_log", "initial_labels",
@@ -112,7 +112,7 @@ def label_map(m, valid, motion, num: NumericParams, key, *, solver, max_iter, sm
     terms = map_energy_terms(m.points, valid, long_evidence(m, num), motion, num, span=smooth_span)
     x0 = (valid & (terms.h < 0)).astype(jnp.int8)
     d = None
-    if REGISTRY[solver].needs_d:  # k-means clusters the long-horizon distances (map deltas)
+    if METHODS[solver].needs_d:  # k-means clusters the long-horizon distances (map deltas)
         delta = num.map_delta0_m + (num.map_delta_per_range + num.map_delta_per_turn * m.turn[:, None]) * m.rho
         d = jnp.where(m.observed, jnp.minimum(m.dist, FAR_M) / delta, 0.0)
     res = solve_couplings(terms.J, valid, x0, jnp.ones(valid.shape, terms.J.dtype), key, method=solver,
@@ -209,9 +209,8 @@ def static_options(params: Params) -> dict:
 def _max_iter(params: Params) -> int:
     """The solver's iteration bound: ``max_sweeps`` for the sweep-based descents, the
     method's own default for the others."""
-    if params.solver in ("icm", "icm_random"):
-        return params.max_sweeps
-    return REGISTRY[params.solver].default_max_iter
+    method = METHODS[params.solver]
+    return params.max_sweeps if method.counts_sweeps else method.default_max_iter
 
 
 def _classify_chunk(batch: WindowBatch, angles, num: NumericParams, keys, static: dict):
@@ -429,7 +428,7 @@ def check_length(n_scans: int, window: int, source: str) -> None:
 
 
 def _check_solver(params: Params, n_players: int) -> None:
-    solver = REGISTRY[params.solver]
+    solver = METHODS[params.solver]
     if solver.max_n is not None and n_players > solver.max_n:
         raise ConfigError(f"solver {params.solver!r} takes at most {solver.max_n} players; the log has {n_players}")
 

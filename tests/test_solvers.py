@@ -107,6 +107,26 @@ def test_registry_lists_solvers_and_baselines_apart():
     assert Params.from_dict({"nonempty": True}).nonempty is True
 
 
+def test_every_declared_method_has_its_code_and_nothing_else_is_registered():
+    from dynslam_jax.solvers import METHODS
+
+    assert list(REGISTRY) == list(METHODS)  # api imports every method's module
+    for name, method in METHODS.items():
+        entry = REGISTRY[name]
+        assert (entry.kind, entry.max_n, entry.default_max_iter, entry.needs_d, entry.doc) == (
+            method.kind, method.max_n, method.default_max_iter, method.needs_d, method.doc)
+    assert SOLVERS + BASELINES == tuple(n for n in METHODS if METHODS[n].kind == "solver") + tuple(
+        n for n in METHODS if METHODS[n].kind == "baseline")
+
+
+def test_what_a_method_reads_decides_what_is_inert():
+    # the method's declared needs, not its name: a start, sweeps, the energy
+    assert "init" not in Params(solver="icm").inert() and "init" in Params(solver="seeded").inert()
+    assert "max_sweeps" not in Params(solver="icm_random").inert() and "max_sweeps" in Params(solver="exact").inert()
+    assert "pair_weight" in Params(solver="kmeans").inert() and "pair_weight" not in Params(solver="seeded_unpolished").inert()
+    assert "init_threshold" not in Params(solver="threshold").inert()
+
+
 @pytest.mark.parametrize("nonempty", [False, True])
 def test_exact_matches_brute_force_on_the_problem_set(nonempty):
     res = run_all("exact", nonempty)

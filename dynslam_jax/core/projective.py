@@ -33,7 +33,7 @@ import jax.numpy as jnp
 
 from ..config import NumericParams
 from ._materialise import materialise
-from .features import WindowFeatures, endpoints
+from .features import WindowFeatures
 
 __all__ = [
     "ProjectiveMatch", "WindowMatches", "to_companion", "own_endpoints", "local_match", "align_companion", "projective_matches",

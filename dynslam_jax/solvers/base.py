@@ -33,9 +33,7 @@ __all__ = [
     "register", "flip_allowed", "make_nonempty", "n_players", "first_argmax", "first_argmin",
 ]
 
-CONVERGED = 0  #: status: no move of the method lowers the energy any more
-MAX_ITER = 1  #: status: stopped by the iteration bound
-INFEASIBLE = 2  #: status: both groups were asked to be non-empty but there are < 2 players
+from .methods import CONVERGED, INFEASIBLE, MAX_ITER, METHODS  # noqa: F401  (re-exported)
 
 
 class SolveResult(NamedTuple):
@@ -67,19 +65,12 @@ class Solver(NamedTuple):
 REGISTRY: dict[str, Solver] = {}
 
 
-def register(
-    name: str,
-    fn: Callable,
-    *,
-    doc: str,
-    max_n: int | None = None,
-    default_max_iter: int = 10,
-    kind: str = "solver",
-    needs_d: bool = False,
-) -> None:
-    if kind not in ("solver", "baseline"):
-        raise ValueError(f"kind must be 'solver' or 'baseline', got {kind!r}")
-    REGISTRY[name] = Solver(name, fn, max_n, default_max_iter, doc, kind, needs_d)
+def register(name: str, fn: Callable) -> None:
+    """Attach the code ``fn`` to the method ``name`` declared in :data:`~.methods.METHODS`."""
+    if name not in METHODS:
+        raise ValueError(f"method {name!r} is not declared in dynslam_jax.solvers.methods.METHODS")
+    m = METHODS[name]
+    REGISTRY[name] = Solver(name, fn, m.max_n, m.default_max_iter, m.doc, m.kind, m.needs_d)
 
 
 def first_argmax(v: jnp.ndarray) -> jnp.ndarray:

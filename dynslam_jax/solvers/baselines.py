@@ -54,7 +54,5 @@ def threshold(J, mask, x0, key, max_iter, aux=None, nonempty: bool = False):
     return jnp.where(mask, x0, 0).astype(jnp.int8), jnp.int32(0), jnp.int32(CONVERGED)
 
 
-register("kmeans", kmeans, doc="k-means (k = 2) on the players' displacement vectors",
-         default_max_iter=50, kind="baseline", needs_d=True)
-register("threshold", threshold, doc="the initial labels alone (no optimisation)",
-         default_max_iter=1, kind="baseline")
+register("kmeans", kmeans)
+register("threshold", threshold)

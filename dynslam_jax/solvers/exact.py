@@ -7,10 +7,10 @@ import jax.numpy as jnp
 
 from ..core.energy import energy
 from .base import CONVERGED, register
+from .methods import MAX_EXACT_N
 
 __all__ = ["exact", "MAX_EXACT_N"]
 
-MAX_EXACT_N = 20
 _BLOCK = 1 << 12  # configurations scored per step (bounds memory under vmap)
 
 
@@ -51,10 +51,4 @@ def exact(J, mask, x0, key, max_iter, aux=None, nonempty: bool = False):
     return x, jnp.int32(total), jnp.int32(CONVERGED)
 
 
-register(
-    "exact",
-    exact,
-    doc=f"enumeration of every labelling; at most {MAX_EXACT_N} variables",
-    max_n=MAX_EXACT_N,
-    default_max_iter=1,
-)
+register("exact", exact)

@@ -20,6 +20,7 @@ import jax
 import jax.numpy as jnp
 
 from .base import CONVERGED, MAX_ITER, first_argmin, flip_allowed, make_nonempty, register
+from .methods import POLISH_SWEEPS
 
 __all__ = ["icm_sequential", "icm_random", "polish", "kl_pass", "FLIP_RTOL", "KL_DEPTH", "POLISH_SWEEPS"]
 
@@ -158,19 +159,7 @@ def polish(J, mask, x, max_sweeps: int, nonempty: bool, field=None):
     return _descend(J, mask, x, None, max_sweeps, nonempty, randomised=False, depth=KL_DEPTH, field=field)
 
 
-#: Bound on the sweeps of the flip polish, for every method that ends with it.
-POLISH_SWEEPS = 50
 
 
-register(
-    "icm",
-    icm_sequential,
-    doc="sequential single flips in index order from the initial labels (the report's optimiser)",
-    default_max_iter=10,
-)
-register(
-    "icm_random",
-    icm_random,
-    doc="single flips in a fresh random order every sweep, then variable-depth passes",
-    default_max_iter=50,
-)
+register("icm", icm_sequential)
+register("icm_random", icm_random)

@@ -57,9 +57,4 @@ def mean_field(J, mask, x0, key, max_iter, aux=None, nonempty: bool = False):
     return x, jnp.int32(steps) + sweeps, status
 
 
-register(
-    "mean_field",
-    mean_field,
-    doc="damped synchronous mean-field updates while beta anneals, then rounding and ICM polish",
-    default_max_iter=100,
-)
+register("mean_field", mean_field)

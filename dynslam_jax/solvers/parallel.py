@@ -88,10 +88,4 @@ def icm_parallel(J, mask, x0, key, max_iter, aux=None, nonempty: bool = False):
     return x, it + sweeps, jnp.where(done, status, MAX_ITER)
 
 
-register(
-    "icm_parallel",
-    icm_parallel,
-    doc="parallel flips of the best improving players, a step kept only if E falls, "
-        "else the single best flip",
-    default_max_iter=1000,
-)
+register("icm_parallel", icm_parallel)

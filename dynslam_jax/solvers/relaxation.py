@@ -73,10 +73,4 @@ def annealed_relaxation(J, mask, x0, key, max_iter, aux=None, nonempty: bool = F
     return x, jnp.int32(steps) + sweeps, status
 
 
-register(
-    "relaxation",
-    annealed_relaxation,
-    doc="multilinear relaxation + per-player entropy, Adam while the temperature anneals, "
-        "then rounding and ICM polish",
-    default_max_iter=200,
-)
+register("relaxation", annealed_relaxation)

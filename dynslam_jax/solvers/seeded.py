@@ -28,7 +28,7 @@ import jax
 import jax.numpy as jnp
 
 from .base import CONVERGED, first_argmax, register
-from .icm import POLISH_SWEEPS, polish
+from .icm import polish
 
 __all__ = ["seeded_expansion", "seeded", "seeded_unpolished", "seeds"]
 
@@ -108,17 +108,5 @@ def seeded_unpolished(J, mask, x0, key, max_iter, aux=None, nonempty: bool = Fal
     return x, placed, jnp.int32(CONVERGED)
 
 
-register(
-    "seeded",
-    seeded,
-    doc="the paper's seeds (Eqs. 15-16), undecided players placed by Eq. 11 frustration, "
-        "most confident first, then ICM polish",
-    default_max_iter=POLISH_SWEEPS,
-)
-register(
-    "seeded_unpolished",
-    seeded_unpolished,
-    doc="the paper's seeded expansion alone (no polish): a construction, not a minimiser",
-    default_max_iter=1,
-    kind="baseline",
-)
+register("seeded", seeded)
+register("seeded_unpolished", seeded_unpolished)
