@@ -8,13 +8,48 @@ from pathlib import Path
 import jax
 import pytest
 
-# The CLI turns JAX's persistent compilation cache on; commands run in this process by the
-# tests must not write the user's cache (tests/test_compilation_cache.py runs its own, in a
-# temporary directory).
-os.environ.setdefault("DYNSLAM_NO_CACHE", "1")
+
+def _session_cache() -> tuple[Path, bool]:
+    """One persistent compilation cache for the whole test session, in a temporary directory
+    shared by its processes (pytest-xdist's workers inherit it from the controller, the CLI's
+    subprocesses and the notebooks' kernels from the tests) and removed at its end. The suite's
+    time is mostly XLA compiling, and a program one process compiled another loads. The user's
+    cache is never read or written (tests/test_compilation_cache.py runs the CLI's own cache in
+    directories of its own). Returns (directory, whether this process made it)."""
+    import tempfile
+
+    inherited = os.environ.get("DYNSLAM_TEST_CACHE_DIR")
+    if inherited:
+        return Path(inherited), False
+    path = Path(tempfile.mkdtemp(prefix="dynslam-test-cache-"))
+    os.environ["DYNSLAM_TEST_CACHE_DIR"] = str(path)
+    return path, True
+
+
+_CACHE, _OWNER = None, False
+if os.environ.get("DYNSLAM_TEST_CACHE", "1") != "0":  # DYNSLAM_TEST_CACHE=0: compile everything afresh
+    _CACHE, _OWNER = _session_cache()
+    os.environ["DYNSLAM_CACHE_DIR"] = str(_CACHE)  # the CLI's cache is <dir>/jax: the same programs
+    os.environ.pop("DYNSLAM_NO_CACHE", None)
+    for _name, _value in {"jax_compilation_cache_dir": str(_CACHE / "jax"),
+                          "jax_persistent_cache_min_compile_time_secs": 0.2,
+                          "jax_persistent_cache_min_entry_size_bytes": 0}.items():
+        jax.config.update(_name, _value)
+        os.environ[_name.upper()] = str(_value)  # read by JAX in every subprocess at import
+else:
+    os.environ.setdefault("DYNSLAM_NO_CACHE", "1")  # the CLI must not write the user's cache either
 
 jax.config.update("jax_numpy_dtype_promotion", "strict")
 jax.config.update("jax_numpy_rank_promotion", "raise")
+
+
+def pytest_unconfigure(config):
+    """The session's cache goes with it (removed by the process that made it)."""
+    import shutil
+
+    if _OWNER:
+        shutil.rmtree(_CACHE, ignore_errors=True)
+
 
 def _data_dir() -> Path:
     """``shared/data`` beside the project, or beside a folder above it (a worktree under

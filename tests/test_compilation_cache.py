@@ -13,8 +13,8 @@ import pytest
 from dynslam_jax import write_text_log
 
 # A quick configuration (the cache works alike for every program): nearest association, the
-# threshold labeller, a short window.
-QUICK = ["--association", "nearest", "--solver", "threshold", "--window", "4", "--quiet"]
+# threshold labeller, a short window, no map pass.
+QUICK = ["--association", "nearest", "--solver", "threshold", "--window", "4", "--no-map-labels", "--quiet"]
 HIT = "Persistent compilation cache hit for 'jit_classify_windows'"
 
 

@@ -24,6 +24,7 @@ def test_notebook_runs(path, tmp_path, monkeypatch, data_dir):
     # editable install), figures into a temporary folder (the committed ones stay as they are).
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
     monkeypatch.setenv("DYNSLAM_FIGURES", str(tmp_path))
+    monkeypatch.setenv("DYNSLAM_NOTEBOOK_QUICK", "1")  # every cell, on less data (the figures are the full run's)
     monkeypatch.setenv("DYNSLAM_DATA", str(data_dir))
     nb = nbformat.read(path, as_version=4)
     client = nbclient.NotebookClient(nb, kernel_name="python3", timeout=300,

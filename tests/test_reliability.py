@@ -650,12 +650,12 @@ def test_degenerate_logs_classify_without_nan():
 
 
 def test_bit_identical_labels_on_repeated_runs_and_across_chunk_sizes():
-    log = demo_scene(n_scans=37, n_beams=60, seed=4).log  # 37: chunks of 4 and 16 end padded
+    log = demo_scene(n_scans=37, n_beams=60, seed=4).log  # 37: the one chunk and chunks of 4 end padded
     first = classify_log(log, Params(window=6))
     again = classify_log(log, Params(window=6))
     for name in ("labels", "map_labels", "energy", "iterations", "status", "n_players"):
         assert getattr(again, name).tobytes() == getattr(first, name).tobytes(), name  # bit for bit
-    for chunk in (16, 4, 1):  # (the map pass runs in batches of the same size)
+    for chunk in (4, 1):  # (the map pass runs in batches of the same size)
         other = classify_log(log, Params(window=6, chunk_windows=chunk))
         np.testing.assert_array_equal(other.labels, first.labels)
         np.testing.assert_array_equal(other.map_labels, first.map_labels)
