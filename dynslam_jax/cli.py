@@ -97,13 +97,14 @@ def _use_compilation_cache(no_cache: bool) -> None:
 
     if no_cache or os.environ.get("DYNSLAM_NO_CACHE", "").strip() not in ("", "0"):
         return
-    import jax
-
     settings = {"jax_compilation_cache_dir": str(cache_dir()), "jax_persistent_cache_min_compile_time_secs": 0.0,
                 "jax_persistent_cache_min_entry_size_bytes": 0}
     for name, value in settings.items():
-        jax.config.update(name, value)
-        os.environ[name.upper()] = str(value)  # worker processes of `classify --jobs` read it at import
+        # JAX reads them at import (this process's, if it has not imported JAX yet: a command's
+        # --help never does; the worker processes of `classify --jobs`)
+        os.environ[name.upper()] = str(value)
+        if "jax" in sys.modules:
+            sys.modules["jax"].config.update(name, value)
 
 
 @app.callback()

@@ -43,6 +43,14 @@ jax.config.update("jax_numpy_dtype_promotion", "strict")
 jax.config.update("jax_numpy_rank_promotion", "raise")
 
 
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto`` (pyproject's addopts): one worker more than the cores, at most 5. The suite is
+    mostly single-threaded XLA compiling, and a worker waiting on a subprocess (the CLI, a
+    notebook's kernel) leaves its core free: on 2 cores 3 workers took 554 s, 2 took 623 s,
+    one process 1062 s."""
+    return min((os.cpu_count() or 1) + 1, 5)
+
+
 def pytest_unconfigure(config):
     """The session's cache goes with it (removed by the process that made it)."""
     import shutil

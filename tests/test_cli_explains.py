@@ -63,16 +63,17 @@ def test_top_level_help_lists_every_command_without_types_for_flags():
         assert f" {command} " in res.output
 
 
-def test_top_level_help_does_not_import_jax():
+def test_help_does_not_import_jax():
     import subprocess
     import sys
 
     code = ("import sys\nfrom typer.testing import CliRunner\nfrom dynslam_jax.cli import app\n"
-            "res = CliRunner().invoke(app, ['--help'])\nassert res.exit_code == 0, res.output\n"
+            "for args in (['--help'], ['classify', '--help'], ['map', '--help']):\n"
+            "    res = CliRunner().invoke(app, args)\n    assert res.exit_code == 0, res.output\n"
             "print(sorted(m for m in sys.modules if m == 'jax' or m.startswith('jax.')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "[]", "dynslam --help imports JAX"
+    assert out.stdout.strip() == "[]", "dynslam --help or a command's help imports JAX"
 
 
 def test_help_lists_the_new_formats_and_the_laser_option():
