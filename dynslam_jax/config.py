@@ -592,13 +592,15 @@ class Params:
         10 Hz, measured point-to-plane against its companions' range images, wants a longer
         window (t = 30: +-1.5 s, so that a walker at 0.5 m/s moves farther than the noise), a
         wider gate (1 m: cars move metres), delta0 = 3 cm, a start threshold of 2, a coherence
-        radius of 0.3 m (a floor or a body is one surface) and one column either side of the
-        point's azimuth (the plane's reach covers the rest; half the time of three). Chosen by
-        ``PYTHONPATH=. python experiments/compare_3d.py`` on the training seeds 1-3 of the lab
-        and street families of ``sim.lidar3d`` (three grid stages, 38 points; mean point AA
-        0.968 there); held back: seeds 11-13 of lab, street and hall (an unseen layout)."""
+        radius of 0.3 m (a floor or a body is one surface), a quarter of the 2D pairwise weight
+        (the paper's term spreads a mover's label over the floor and walls it touches) and one
+        column either side of the point's azimuth (the plane's reach covers the rest; half the
+        time of three). Chosen by ``PYTHONPATH=. python experiments/compare_3d.py`` on the
+        training seeds 1-3 of the lab and street families of ``sim.lidar3d`` (four grid stages,
+        41 points; mean point AA 0.969 there); held back: seeds 11-13 of lab, street and hall
+        (an unseen layout)."""
         return cls(**{**dict(window=30, delta0_m=0.03, gate_radius_m=1.0, init_threshold=2.0, smooth_radius_m=0.3,
-                             search_beams=1), **changes})
+                             pair_weight=0.0064, search_beams=1), **changes})
 
     def numeric(self) -> "NumericParams":
         """The numeric parameters as float32 arrays, for the compiled program."""

@@ -40,17 +40,22 @@ N_SCANS = 100
 POSES = "odom"  # the drifting odometry; "true" for the true poses (a diagnostic)
 TRAIN = [(f, s) for f in ("lab", "street") for s in (1, 2, 3)]
 HELD = [(f, s) for f in ("lab", "street", "hall") for s in (11, 12, 13)]
-# The third stage of the choice. The first (window 10/20, delta0 0.05/0.1, start threshold 2/3,
+# The fourth stage of the choice. The first (window 10/20, delta0 0.05/0.1, start threshold 2/3,
 # coherence radius 0.1/0.3 m; results/compare_3d_stage1.md) put its best at the edges of its
 # grid; the second (window 20/30, delta0 0.03/0.05, threshold 1.5/2, voxel or point players;
-# results/compare_3d_stage2.md) chose window 30, delta0 0.03, threshold 2, voxel players; this
-# one varies how delta grows with the distance travelled and with the range (a fast sensor sees
-# a surface from viewpoints metres apart).
+# results/compare_3d_stage2.md) chose window 30, delta0 0.03, threshold 2, voxel players; the
+# third (how delta grows with the distance travelled and the range; results/compare_3d_stage3.md)
+# kept the 2D defaults for both. This one weighs the paper's pairwise term against the field and
+# the coherence: on the held-back scenes of the third stage, the energy raised the floor and wall
+# false positives above its own start (street walls 4.2 -> 6.7 %), almost all of them players on
+# those surfaces (not points given a mover's label), and without the pairwise term they fell.
+# (Coherence weight 0.06 instead of 0.0208 was tried with each pairwise weight on the training
+# seeds too: mean AA 0.955-0.964, below every row here.)
 GRID = {
-    "delta_per_m": [0.01, 0.03, 0.05],
-    "delta_per_range": [0.001761, 0.005],
+    "pair_weight": [0.0, 0.0064, 0.02562],
 }
-FIXED = {"window": 30, "delta0_m": 0.03, "init_threshold": 2.0, "cloud_sampling": "voxel", "smooth_radius_m": 0.3}
+FIXED = {"window": 30, "delta0_m": 0.03, "init_threshold": 2.0, "cloud_sampling": "voxel", "smooth_radius_m": 0.3,
+         "delta_per_m": 0.01, "delta_per_range": 0.001761}
 SURF = {name: i for i, name in enumerate(SURFACES)}
 
 
@@ -164,6 +169,8 @@ def main() -> None:
             "point-to-point (association='nearest')": dict(association="nearest"),
             "no scan-to-scan alignment (pose_refinement='odometry')": dict(pose_refinement="odometry"),
             "no energy (solver='threshold': the start labels)": dict(solver="threshold"),
+            "no pairwise term (pair_weight=0)": dict(pair_weight=0.0),
+            "no coherence (smooth_weight=0)": dict(smooth_weight=0.0),
         }
         lines += ["", "## Ablations (held back, mean point AA; floor / wall dynamic share)", "",
                   "| variant | AA | floor dynamic | wall dynamic |", "|---|---|---|---|"]
