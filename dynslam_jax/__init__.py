@@ -60,32 +60,6 @@ def __dir__() -> list[str]:
     return sorted(set(globals()) | set(_EXPORTS))
 
 
-__all__ = [
-    "BASELINES",
-    "Classification",
-    "CloudLog",
-    "ConfigError",
-    "DEFAULT_PARAMS",
-    "DynslamError",
-    "DynslamWarning",
-    "InputError",
-    "LabelledScan",
-    "LaserLog",
-    "LogFormatError",
-    "NumericParams",
-    "Params",
-    "SOLVERS",
-    "SolveResult",
-    "Stream",
-    "classify",
-    "classify_cloud_log",
-    "classify_log",
-    "read_labels",
-    "read_log",
-    "solve",
-    "write_labels",
-    "write_log",
-    "write_text_log",
-]
+__all__ = sorted(_EXPORTS)
 
 __version__ = "0.1.0"
