@@ -949,7 +949,7 @@ def tune(
                                         "simulate --list)."),
     seeds: str = typer.Option("1,2,3", help="Training seeds, comma separated (keep 11 and up for held-back scoring)."),
     names: str = typer.Option("", help="Parameters to tune, comma separated (default: those of the start's "
-                                       "association; see the README, Tuning)."),
+                                       "association; see docs/simulation_and_tuning.md)."),
     start: str = typer.Option("defaults", help="Numeric start: 'defaults' (the shipped defaults) or 'paper' "
                                              "(the default pipeline with the paper's values and energy)."),
     steps: int = typer.Option(300, help="Adam steps."),

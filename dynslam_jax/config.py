@@ -259,7 +259,7 @@ class Params:
         static=False,
     )
     solver: str = _field(
-        "seeded", "energy minimiser, one of dynslam_jax.SOLVERS (README, Solvers: why seeded), or a baseline "
+        "seeded", "energy minimiser, one of dynslam_jax.SOLVERS (docs/solvers.md: why seeded), or a baseline "
         "of dynslam_jax.BASELINES (e.g. 'threshold': the initial labels alone, what the energy adds "
         "over them)", static=True
     )
@@ -280,7 +280,7 @@ class Params:
     nonempty: bool = _field(
         False,
         "require both groups to have a player in every window (the paper's Eq. 14); off: a "
-        "window where nothing moves may end all static (see README, Solvers)",
+        "window where nothing moves may end all static (see docs/solvers.md)",
         static=True,
     )
     # --- map labels (horizon.py, core/permanence.py: the whole log through the same energy) ---

@@ -19,7 +19,7 @@ cell (*through*) and that returned within one cell of it (*hits*):
 
 A person who stands still for the whole span, a door that opens once, glass and grazing
 walls fool it; how far it can be trusted is measured on simulated scenes, where the truth is
-known (``experiments/real_logs.py``; README, *Real logs*).
+known (``experiments/real_logs.py``; docs/real_logs.md).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""CPU against the accelerator in one run: the figures of the README's Speed section on a GPU.
+"""CPU against the accelerator in one run: the figures of docs/speed.md on a GPU.
 
 For every workload it runs the same code on the CPU and, if JAX sees one, on the first
 accelerator (each with ``jax.default_device`` and ``devices=1``), and prints wall seconds, the

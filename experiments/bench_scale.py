@@ -1,4 +1,4 @@
-"""Scale figures on this machine's CPU (quoted in the README's "Scale" section).
+"""Scale figures on this machine's CPU (quoted in docs/scale.md).
 
 Prints, each section in turn:
 

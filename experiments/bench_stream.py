@@ -1,4 +1,4 @@
-"""Streaming figures on this machine's CPU (quoted in the README's "Streaming" section).
+"""Streaming figures on this machine's CPU (quoted in docs/streaming.md).
 
     PYTHONPATH=. python experiments/bench_stream.py                  # both sections
     PYTHONPATH=. python experiments/bench_stream.py --only real --profile

@@ -1,4 +1,4 @@
-"""Three changes aimed at robotdata5's clutter, measured and not kept (README, Accuracy: the unseen clutter).
+"""Three changes aimed at robotdata5's clutter, measured and not kept (docs/accuracy.md: the unseen clutter).
 
     PYTHONPATH=. python experiments/clutter_alternatives.py
 
@@ -35,6 +35,7 @@ from dynslam_jax.core.features import observed_median, observed_quantile
 from dynslam_jax.evidence import evidence_scores, icp_poses, pseudo_labels
 from dynslam_jax.metrics import score
 from dynslam_jax.sim import make_scene
+from provenance import provenance  # noqa: E402 (experiments/ is on the path)
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = Path(os.environ.get("DYNSLAM_DATA", ROOT.parent / "shared" / "data"))
@@ -109,7 +110,7 @@ def main() -> None:
     text = "\n".join(lines) + f"\n\nSeeds {', '.join(map(str, SEEDS))} (training); total {time.perf_counter() - t0:.0f} s."
     print(text)
     out = ROOT / "experiments" / "results" / "clutter_alternatives.md"
-    out.write_text("# clutter_alternatives\n\n`PYTHONPATH=. python experiments/clutter_alternatives.py`\n\n" + text + "\n")
+    out.write_text("# clutter_alternatives\n\n`PYTHONPATH=. python experiments/clutter_alternatives.py`\n\n" + text + "\n\n" + provenance() + "\n")
 
 
 if __name__ == "__main__":

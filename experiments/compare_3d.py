@@ -34,6 +34,7 @@ from dynslam_jax import peers
 from dynslam_jax.peers import dufomap_available
 from dynslam_jax.pipeline import classify_cloud_log
 from dynslam_jax.sim.lidar3d import SURFACES, ring_scene, write_ring_scene_mcap
+from provenance import provenance  # noqa: E402 (experiments/ is on the path)
 
 RESULTS = Path(__file__).parent / "results"
 N_SCANS = 100
@@ -189,7 +190,7 @@ def main() -> None:
                   + (f", DUFOMap {mean_aa(agg['dufo']):.4f}" if agg["dufo"] else ""),
                   f"Parameters: `{json.dumps({k: getattr(params, k) for k in (*GRID, *FIXED)})}` (rest: Params.clouds())",
                   f"Total {time.perf_counter() - t0:.0f} s."]
-    args.out.write_text("\n".join(lines) + "\n")
+    args.out.write_text("\n".join(lines) + "\n\n" + provenance() + "\n")
     print("\n".join(lines[-3:]))
 
 

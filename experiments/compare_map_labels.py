@@ -48,6 +48,7 @@ from dynslam_jax.sim import SCENES, make_scene
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from compare_peers import bar_figure, dufomap_grid, fmt, headline  # noqa: E402
+from provenance import provenance  # noqa: E402 (experiments/ is on the path)
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "experiments" / "results" / "compare_map_labels.md"
@@ -170,7 +171,7 @@ def main(argv=None) -> None:
     print(text)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text("# compare_map_labels\n\n`PYTHONPATH=. python experiments/compare_map_labels.py"
-                       + (" --quick" if args.quick else "") + "`\n\n" + text + "\n")
+                       + (" --quick" if args.quick else "") + "`\n\n" + text + "\n\n" + provenance() + "\n")
 
 
 def figure(families, values: dict[str, list[float]], static) -> None:

@@ -50,6 +50,7 @@ from dynslam_jax.peers import DufomapParams, dufomap_available, dufomap_removed_
 from dynslam_jax.sim import SCENES, make_scene
 from dynslam_jax.tune import TRAIN_SCENES
 from dynslam_jax.viz import plot_labels
+from provenance import provenance  # noqa: E402 (experiments/ is on the path)
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = Path(os.environ.get("DYNSLAM_DATA", ROOT.parent / "shared" / "data"))
@@ -293,7 +294,7 @@ def main(argv=None) -> None:
     print(text)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text("# compare_peers\n\n`PYTHONPATH=. python experiments/compare_peers.py"
-                       + (" --quick" if args.quick else "") + "`\n\n" + text + "\n")
+                       + (" --quick" if args.quick else "") + "`\n\n" + text + "\n\n" + provenance() + "\n")
 
 
 def busiest_stretch(labels: np.ndarray, length: int = 30) -> slice:

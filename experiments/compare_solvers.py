@@ -40,6 +40,7 @@ from dynslam_jax.core.windows import gather_windows, window_indices
 from dynslam_jax.pipeline import initial_labels
 from dynslam_jax.sim import demo_scene
 from dynslam_jax.solvers import BASELINES, REGISTRY, SOLVERS, solve_couplings
+from provenance import provenance  # noqa: E402 (experiments/ is on the path)
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = Path(os.environ.get("DYNSLAM_DATA", ROOT.parent / "shared" / "data"))
@@ -303,7 +304,7 @@ def main() -> None:
     text = "\n".join(lines)
     print(text)
     (args.out / "results").mkdir(parents=True, exist_ok=True)
-    (args.out / "results" / "compare_solvers.md").write_text(text + "\n")
+    (args.out / "results" / "compare_solvers.md").write_text(text + "\n\n" + provenance() + "\n")
 
     # -------------------------------------------------------------------------- figure
     import matplotlib

@@ -39,6 +39,7 @@ from dynslam_jax import Params, classify_log
 from dynslam_jax.metrics import score
 from dynslam_jax.sim import make_scene
 from dynslam_jax.tune import DEFAULT_TUNED, TRAIN_SCENES, TrainWindows, hard_labels, paper_start, scene_windows, tune
+from provenance import provenance  # noqa: E402 (experiments/ is on the path)
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "experiments" / "results"
@@ -210,7 +211,7 @@ def write_tuned(json_name: str, script: str, tuned: Params, names, text: str) ->
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / json_name).write_text(json.dumps(
         {n: round(float(getattr(tuned, n)), 6) for n in names}, indent=2, sort_keys=True) + "\n")
-    (RESULTS / f"{script}.md").write_text(f"# {script}\n\n`PYTHONPATH=. python experiments/{script}.py`\n\n{text}\n")
+    (RESULTS / f"{script}.md").write_text(f"# {script}\n\n`PYTHONPATH=. python experiments/{script}.py`\n\n{text}\n\n{provenance()}\n")
 
 
 if __name__ == "__main__":

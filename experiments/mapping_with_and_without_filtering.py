@@ -13,7 +13,7 @@
    ICP residual).
 3. Time per scan of each backend (registration only; the grid is timed separately).
 
-Prints markdown tables (the README's "Mapping" section quotes them).
+Prints markdown tables (docs/mapping.md quotes them).
 """
 
 from __future__ import annotations

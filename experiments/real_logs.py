@@ -53,6 +53,7 @@ from dynslam_jax.evidence import EvidenceParams, cross_labels, every_other, evid
 from dynslam_jax.metrics import score
 from dynslam_jax.pipeline import window_evidence
 from dynslam_jax.sim import SCENES, make_scene
+from provenance import provenance  # noqa: E402 (experiments/ is on the path)
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = Path(os.environ.get("DYNSLAM_DATA", ROOT.parent / "shared" / "data"))
@@ -221,7 +222,7 @@ def main(argv=None) -> None:
     print(text)
     if not args.logs:
         RESULTS.parent.mkdir(parents=True, exist_ok=True)
-        RESULTS.write_text("# real_logs\n\n`PYTHONPATH=. python experiments/real_logs.py`\n\n" + text + "\n")
+        RESULTS.write_text("# real_logs\n\n`PYTHONPATH=. python experiments/real_logs.py`\n\n" + text + "\n\n" + provenance() + "\n")
 
 
 if __name__ == "__main__":

@@ -24,6 +24,7 @@ import numpy as np
 from dynslam_jax import Params, classify_log
 from dynslam_jax.sim import make_scene
 from dynslam_jax.sim.world import _mover_states
+from provenance import provenance  # noqa: E402 (experiments/ is on the path)
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "experiments" / "results" / "sliding_surfaces.md"
@@ -104,7 +105,7 @@ def main(argv=None) -> None:
     text = "\n".join(lines)
     print(text)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text("# sliding_surfaces\n\n`PYTHONPATH=. python experiments/sliding_surfaces.py`\n\n" + text + "\n")
+    RESULTS.write_text("# sliding_surfaces\n\n`PYTHONPATH=. python experiments/sliding_surfaces.py`\n\n" + text + "\n\n" + provenance() + "\n")
 
 
 if __name__ == "__main__":

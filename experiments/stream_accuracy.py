@@ -23,6 +23,7 @@ import numpy as np
 from dynslam_jax import Params, classify_log
 from dynslam_jax.metrics import score
 from dynslam_jax.sim import SCENES, make_scene
+from provenance import provenance  # noqa: E402 (experiments/ is on the path)
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "experiments" / "results" / "stream_accuracy.md"
@@ -71,7 +72,7 @@ def main() -> None:
     text = "\n".join(lines)
     print(text)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(text + "\n")
+    RESULTS.write_text(text + "\n\n" + provenance() + "\n")
 
 
 if __name__ == "__main__":

@@ -43,7 +43,7 @@ def _assert_same_as_batch(log, params, seed=0):
     np.testing.assert_array_equal(counts, np.column_stack([batch.iterations, batch.status, batch.n_players]))
     # the poses the windows were built from: prepare_log's, bit for bit
     np.testing.assert_array_equal(poses, prepare_log(log, params).laser_poses)
-    # a window alone rounds some float32 sums differently from a chunk of 128 (README, Streaming)
+    # a window alone rounds some float32 sums differently from a chunk of 128 (docs/streaming.md)
     np.testing.assert_allclose(energy, batch.energy, rtol=1e-4, atol=1e-6)
     return batch
 

@@ -16,7 +16,7 @@ i joins the group of lower cost (ties: static); the most confident player goes f
 largest |cost_i(0) - cost_i(1)| relative to its coupling mass sum_j |J_ij|.
 
 (The one-sided reading, F_i alone, was measured too: after the polish it ends in a worse
-local minimum on one window of the real logs at delta0 = 5 cm; see README, Solvers.)
+local minimum on one window of the real logs at delta0 = 5 cm; see docs/solvers.md.)
 
 ``seeded`` (a solver) ends with the flip polish; ``seeded_unpolished`` (a baseline: a
 construction, not a minimiser) is the expansion alone.
