@@ -25,6 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .classifier import initial_labels, player_evidence, window_features_for
 from .config import Params
 from .core.features import WindowFeatures
 from .core.windows import gather_windows, window_indices
@@ -63,7 +64,6 @@ class SmallWindow(NamedTuple):
 
 @partial(jax.jit, static_argnames=("association", "search_beams", "align_iterations"))
 def _features(row, angles, num, *, association, search_beams, align_iterations):
-    from .pipeline import window_features_for
 
     return window_features_for(row, angles, num, association=association, search_beams=search_beams,
                                align_iterations=align_iterations)
@@ -133,7 +133,6 @@ def _terms(feats, params: Params):
     the classifier's J is couplings_np(P, sizes) + extra, extra = (pair_weight - 1) times the
     pairwise couplings plus the coherence couplings (exactly 0 for the paper's energy)."""
     from .core.energy import couplings, energy_terms, scan_neighbours
-    from .pipeline import player_evidence
 
     own = player_evidence(feats, params.evidence)
     t = energy_terms(feats, params.numeric(), ordered=True, span=params.smooth_span, evidence=own)
@@ -148,8 +147,7 @@ def _terms(feats, params: Params):
 
 def start_labels(w: SmallWindow, threshold: float, mode: str = "threshold") -> np.ndarray:
     """(n,) int8 the classifier's initial labels of ``w``'s players at ``threshold``
-    (:func:`dynslam_jax.pipeline.initial_labels`, ``mode`` 'threshold' or 'paper')."""
-    from .pipeline import initial_labels
+    (:func:`dynslam_jax.classifier.initial_labels`, ``mode`` 'threshold' or 'paper')."""
 
     n = len(w.sizes)
     f = WindowFeatures(player=jnp.ones(n, bool), d=jnp.asarray(w.d, jnp.float32),

@@ -13,25 +13,25 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .config import NumericParams, Params
-from .core.energy import energy_terms
-from .core.features import WindowFeatures, observed_median, point_features, window_features
-from .core.projective import match_features, projective_features
+from .core.features import point_features
+from .core.projective import match_features
 from .core.range_image import align_to_image, cloud_matches
-from .core.permanence import FAR_M, long_evidence, map_energy_terms, map_matches
+from .core.permanence import map_matches
 from .core.windows import (CloudWindowBatch, MapBatch, PointWindowBatch, WindowBatch, gather_cloud_windows,
                            gather_map_windows, gather_point_windows, gather_windows, turn_per_scan, window_indices)
 from .errors import ConfigError, InputError
 from .log import CloudLog, LaserLog
 from .poses import prepare_log
-from .solvers import solve_couplings
+from .classifier import (ASSOC_OPTIONS, SOLVE_OPTIONS, label_map, label_window, map_options, player_evidence,
+                         static_options, window_features_for)
 from .solvers.methods import METHODS
 
 __all__ = [
-    "Classification", "classify", "classify_log", "classify_cloud_log", "initial_labels",
+    "Classification", "classify", "classify_log", "classify_cloud_log",
     "classify_windows", "classify_windows_sweep", "classify_point_windows", "classify_log_sweep",
-    "classify_cloud_windows", "refine_cloud_poses", "SweepClassification", "chunk_for", "grid_chunk_for", "window_bytes", "window_mesh", "label_window",
-    "static_options", "WindowEvidence", "window_evidence", "label_map", "classify_map_windows", "map_pass", "map_reach",
-    "map_options",
+    "classify_cloud_windows", "refine_cloud_poses", "SweepClassification", "chunk_for", "grid_chunk_for", "window_bytes", "window_mesh",
+    "WindowEvidence", "window_evidence", "classify_map_windows", "map_pass", "map_reach",
+    "check_length", "check_log",
 ]
 
 
@@ -50,75 +50,6 @@ class Classification(NamedTuple):
     # (n_scans, 3) float64 laser poses (x_m, y_m, theta_rad) of the frame the labels were found in:
     # the map poses (agreeing across revisits) with map labels, else the refined window poses
     poses: np.ndarray | None = None
-
-
-def player_evidence(feats: WindowFeatures, evidence: str) -> jnp.ndarray:
-    """(n,) a player's own evidence of motion: the 'mean' or the 'median' of its normalised
-    displacements over the observing companions."""
-    return feats.mean_d if evidence == "mean" else observed_median(feats.d, feats.observed)
-
-
-def initial_labels(feats: WindowFeatures, mode: str, threshold, evidence=None) -> jnp.ndarray:
-    """(n,) int8 starting labels of one window.
-
-    'threshold': dynamic iff the player's evidence (default its mean normalised displacement)
-    exceeds ``threshold`` (report). 'paper': Eqs. 15-16 -- static if every d <= 1, dynamic if
-    every d > 1; the undecided by the threshold.
-    """
-    by_threshold = (feats.mean_d if evidence is None else evidence) > threshold
-    if mode == "paper":
-        all_static = jnp.all(feats.d <= 1.0, axis=0)
-        all_dynamic = jnp.all(feats.d > 1.0, axis=0)
-        by_threshold = jnp.where(all_static, False, jnp.where(all_dynamic, True, by_threshold))
-    return (by_threshold & feats.player).astype(jnp.int8)
-
-
-def window_features_for(batch_row, angles, num: NumericParams, *, association, search_beams, align_iterations):
-    """Features of one 2D window by the association the parameters name."""
-    if association == "projective":
-        return projective_features(*batch_row, angles, num, search_beams=search_beams,
-                                   align_iterations=align_iterations)
-    return window_features(*batch_row, angles, num)
-
-
-def label_window(feats: WindowFeatures, valid_ref, num: NumericParams, key, *, solver, max_iter, init,
-                 unmatched, static_group, nonempty=False, ordered=True, smooth_span=2, evidence="mean",
-                 pair_normalise=False):
-    """The energy's terms, initial labels and the solver for one window's features (2D or 3D).
-
-    ``ordered``: the players are the beams of one ordered 2D scan (neighbours for the spatial
-    coherence along the scan), else unordered points (3D: neighbours by distance).
-
-    Returns labels (n,) int8 of the reference points, energy, iterations, status, players.
-    """
-    own = player_evidence(feats, evidence)
-    terms = energy_terms(feats, num, ordered=ordered, span=smooth_span, evidence=own, pair_normalise=pair_normalise)
-    x0 = initial_labels(feats, init, num.init_threshold, own)
-    # where the energy cannot tell the groups apart, the one with the larger mean of this is static
-    staticness = feats.sizes if static_group == "size" else -own
-    res = solve_couplings(terms.J, feats.player, x0, feats.sizes, key, method=solver, max_iter=max_iter,
-                          nonempty=nonempty, d=feats.d, staticness=staticness, h=terms.h)
-    other = jnp.int8(1 if unmatched == "dynamic" else 0)
-    labels = jnp.where(valid_ref, jnp.where(feats.player, res.labels, other), jnp.int8(-1))
-    return labels.astype(jnp.int8), res.energy, res.iterations, res.status, jnp.sum(feats.player, dtype=jnp.int32)
-
-
-def label_map(m, valid, motion, num: NumericParams, key, *, solver, max_iter, smooth_span, nonempty=False):
-    """Map labels (n,) int8 of one scan from its long-horizon matches ``m``
-    (:class:`~dynslam_jax.core.permanence.MapMatches`) and window labels ``motion`` (n,) 0/1:
-    the map energy (:func:`~dynslam_jax.core.permanence.map_energy_terms`) minimised by
-    ``solver`` from its threshold start. Returns labels (1 not permanent, 0 permanent, -1 no
-    return), energy, iterations, status."""
-    terms = map_energy_terms(m.points, valid, long_evidence(m, num), motion, num, span=smooth_span)
-    x0 = (valid & (terms.h < 0)).astype(jnp.int8)
-    d = None
-    if METHODS[solver].needs_d:  # k-means clusters the long-horizon distances (map deltas)
-        delta = num.map_delta0_m + (num.map_delta_per_range + num.map_delta_per_turn * m.turn[:, None]) * m.rho
-        d = jnp.where(m.observed, jnp.minimum(m.dist, FAR_M) / delta, 0.0)
-    res = solve_couplings(terms.J, valid, x0, jnp.ones(valid.shape, terms.J.dtype), key, method=solver,
-                          max_iter=max_iter, nonempty=nonempty, d=d, staticness=-terms.h, h=terms.h)
-    labels = jnp.where(valid, res.labels, jnp.int8(-1))
-    return labels.astype(jnp.int8), res.energy, res.iterations, res.status
 
 
 _MAP = ("solver", "max_iter", "smooth_span", "search_beams")
@@ -144,14 +75,6 @@ def map_reach(log: LaserLog, params: Params) -> float:
     the sensor's range is never taken for free space."""
     longest = float(log.ranges_m[log.valid].max()) if log.valid.any() else 0.0
     return min(params.map_reach_m, 0.95 * longest)
-
-
-def map_options(params: Params) -> dict:
-    """The static options of :func:`classify_map_windows` from ``params`` (the map energy's
-    solver: ``map_solver``, or ``solver``'s)."""
-    solver = params.map_solver or params.solver
-    return dict(solver=solver, max_iter=_max_iter(params.replace(solver=solver)), smooth_span=params.smooth_span,
-                search_beams=params.search_beams)
 
 
 class MapFrame(NamedTuple):
@@ -192,31 +115,10 @@ def map_pass(log: LaserLog, labels: np.ndarray, params: Params, *, mesh=None, ch
     return out
 
 
-_SOLVE = ("solver", "max_iter", "init", "unmatched", "static_group", "nonempty", "smooth_span", "evidence",
-          "pair_normalise")
-_ASSOC = ("association", "search_beams", "align_iterations")
-
-
-def static_options(params: Params) -> dict:
-    """The static (compiled-in) options of :func:`classify_windows` from ``params``."""
-    return dict(solver=params.solver, max_iter=_max_iter(params), init=params.init, unmatched=params.unmatched,
-                static_group=params.static_group, nonempty=params.nonempty, smooth_span=params.smooth_span,
-                evidence=params.evidence, pair_normalise=params.pair_normalise,
-                association=params.association,
-                search_beams=params.search_beams, align_iterations=params.align_iterations)
-
-
-def _max_iter(params: Params) -> int:
-    """The solver's iteration bound: ``max_sweeps`` for the sweep-based descents, the
-    method's own default for the others."""
-    method = METHODS[params.solver]
-    return params.max_sweeps if method.counts_sweeps else method.default_max_iter
-
-
 def _classify_chunk(batch: WindowBatch, angles, num: NumericParams, keys, static: dict):
     """Traceable body of :func:`classify_windows`: features and labels of each window, vmapped."""
     static = dict(static)
-    assoc = {k: static.pop(k) for k in _ASSOC}
+    assoc = {k: static.pop(k) for k in ASSOC_OPTIONS}
 
     feats = jax.vmap(lambda row: window_features_for(row, angles, num, **assoc))(tuple(batch))
     # (Meant to keep the features a materialised input of the solver. XLA's CPU compiler now
@@ -227,7 +129,7 @@ def _classify_chunk(batch: WindowBatch, angles, num: NumericParams, keys, static
     return jax.vmap(lambda f, valid, key: label_window(f, valid, num, key, **static))(feats, batch[1], keys)
 
 
-@partial(jax.jit, static_argnames=_SOLVE + _ASSOC)
+@partial(jax.jit, static_argnames=SOLVE_OPTIONS + ASSOC_OPTIONS)
 def classify_windows(batch: WindowBatch, angles, num: NumericParams, keys, **static):
     """Labels of the reference beams of a batch of 2D windows (compiled once per shape).
 
@@ -244,7 +146,7 @@ def classify_windows(batch: WindowBatch, angles, num: NumericParams, keys, **sta
     return _classify_chunk(batch, angles, num, keys, static)
 
 
-@partial(jax.jit, static_argnames=_SOLVE + _ASSOC)
+@partial(jax.jit, static_argnames=SOLVE_OPTIONS + ASSOC_OPTIONS)
 def classify_windows_sweep(batch: WindowBatch, angles, num: NumericParams, keys, **static):
     """:func:`classify_windows` for G parameter sets at once: one compiled program, vmapped
     over the numeric parameters (each field of ``num`` a (G,) float32 array).
@@ -255,14 +157,14 @@ def classify_windows_sweep(batch: WindowBatch, angles, num: NumericParams, keys,
     return jax.vmap(lambda n: _classify_chunk(batch, angles, n, keys, static))(num)
 
 
-@partial(jax.jit, static_argnames=_SOLVE + _ASSOC)
+@partial(jax.jit, static_argnames=SOLVE_OPTIONS + ASSOC_OPTIONS)
 def classify_point_windows(batch: PointWindowBatch, num: NumericParams, keys, **static):
     """Labels of the reference players of a batch of 3D windows (:class:`PointWindowBatch`);
     the association options do not apply (nearest point).
 
     Returns labels (C, N) int8, energy (C,), iterations (C,), status (C,), n_players (C,).
     """
-    for k in _ASSOC:
+    for k in ASSOC_OPTIONS:
         static.pop(k)
 
     def one(row, key):
@@ -273,7 +175,7 @@ def classify_point_windows(batch: PointWindowBatch, num: NumericParams, keys, **
     return jax.vmap(one)(tuple(batch), keys)
 
 
-@partial(jax.jit, static_argnames=_SOLVE + _ASSOC + ("columns",))
+@partial(jax.jit, static_argnames=SOLVE_OPTIONS + ASSOC_OPTIONS + ("columns",))
 def classify_cloud_windows(batch: CloudWindowBatch, slab, elevations, num: NumericParams, keys, *, columns: int,
                            **static):
     """Labels of the reference players of a batch of 3D windows with the projective association
@@ -284,7 +186,7 @@ def classify_cloud_windows(batch: CloudWindowBatch, slab, elevations, num: Numer
     Returns labels (C, N) int8, energy (C,), iterations (C,), status (C,), n_players (C,).
     """
     search = static.pop("search_beams")
-    for k in _ASSOC:
+    for k in ASSOC_OPTIONS:
         static.pop(k, None)
 
     def one(row, key):
@@ -453,7 +355,9 @@ def _check_params(params: Params, n_players: int, *, sweep: bool = False) -> Non
         raise ConfigError(why)
 
 
-def _check_log(log: LaserLog, params: Params, *, sweep: bool = False) -> None:
+def check_log(log: LaserLog, params: Params, *, sweep: bool = False) -> None:
+    """Raise ConfigError where ``params`` cannot classify ``log``: the solver's bound on players, a
+    projective association over beams that are not evenly spaced and ascending."""
     _check_params(params, log.n_beams, sweep=sweep)
     if params.association == "projective":
         steps = np.diff(log.beam_angles_rad)
@@ -481,7 +385,7 @@ def _run_chunks(n: int, chunk: int, seed: int, run: Callable, progress) -> tuple
 def _prepare(log: LaserLog, params: Params):
     """What every 2D log path needs before its chunks: checks, windows, the log with its poses
     prepared (``prepare_log``), beam angles, numeric and static parameters."""
-    _check_log(log, params)
+    check_log(log, params)
     ref, nbr, mesh, _, chunk = _plan(log.n_scans, log.n_beams, params, log.source)
     log = prepare_log(log, params)
     angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
@@ -542,7 +446,7 @@ class WindowEvidence(NamedTuple):
     player: np.ndarray  # (n_scans, n_beams) bool: the beam is a player of its window
 
 
-@partial(jax.jit, static_argnames=("evidence",) + _ASSOC)
+@partial(jax.jit, static_argnames=("evidence",) + ASSOC_OPTIONS)
 def _window_evidence(batch: WindowBatch, angles, num: NumericParams, *, evidence, **assoc):
     def one(row):
         feats = window_features_for(row, angles, num, **assoc)
@@ -559,7 +463,7 @@ def window_evidence(log: LaserLog, params: Params | None = None) -> WindowEviden
     window-based labelling can do without (``experiments/real_logs.py``)."""
     params = params or Params()
     log, ref, nbr, mesh, chunk, angles, num, static = _prepare(log, params)
-    assoc = {k: static[k] for k in _ASSOC}
+    assoc = {k: static[k] for k in ASSOC_OPTIONS}
 
     def run(start, stop, keys):
         batch = gather_windows(log, ref[start:stop], nbr[start:stop], pad_to=chunk)
@@ -601,7 +505,7 @@ def classify_log_sweep(
     the windows of a batch are split across the local devices. The output holds G x n_scans x
     n_beams int8 labels.
     """
-    _check_log(log, params, sweep=True)
+    check_log(log, params, sweep=True)
     fields = [np.atleast_1d(np.asarray(f, np.float32)) for f in num]
     n_grid = len(fields[0])
     if n_grid == 0 or any(f.shape != (n_grid,) for f in fields):

@@ -46,6 +46,7 @@ import numpy as np
 import optax
 
 from ._implicit import fixed_point
+from .classifier import label_map, label_window, map_options, player_evidence, static_options
 from .config import NumericParams, Params
 from .core.energy import energy_terms
 from .core.features import associate, dist_features, endpoints
@@ -304,7 +305,6 @@ def _mean_field_map(m, args):
 
 def _window_terms(row, num: NumericParams, params: Params, soft: Softness):
     """(features, energy terms, soft player weight, evidence) of one training window."""
-    from .pipeline import player_evidence
 
     dist, observed, turned, points, valid, travelled = row
     if params.association == "projective":
@@ -408,7 +408,6 @@ def _soft_batch(batch, num, params: Params, soft: Softness):
 @partial(jax.jit, static_argnames=("params",))
 def _hard_batch(batch, num, params: Params):
     """The hard classifier's labels (C, B) of training windows (its solver on the same terms)."""
-    from .pipeline import label_window, static_options
 
     static = static_options(params)
     for k in ("association", "search_beams", "align_iterations"):
@@ -458,7 +457,6 @@ def hard_labels(train: TrainWindows, params: Params, *, chunk: int = 64) -> np.n
 def _hard_map_batch(batch, window_labels, num, params: Params):
     """The hard classifier's map labels (C, B) of training windows (its map energy and solver on
     their long-horizon association, its window labels as the motion field)."""
-    from .pipeline import label_map, map_options
 
     opts = map_options(params)
     opts.pop("search_beams")

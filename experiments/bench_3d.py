@@ -35,7 +35,8 @@ def run_one(players: int, scans: int, window: int, memory_mb: int) -> dict:
     from dynslam_jax import CloudLog, Params
     from dynslam_jax.clouds import scan_points
     from dynslam_jax.core.windows import gather_point_windows, window_indices
-    from dynslam_jax.pipeline import static_options, _chunk_size, chunk_for, classify_cloud_log, classify_point_windows
+    from dynslam_jax.classifier import static_options
+    from dynslam_jax.pipeline import _chunk_size, chunk_for, classify_cloud_log, classify_point_windows
     from dynslam_jax.sim import box_scene_3d
 
     scene = box_scene_3d(n_scans=scans, sensor_speed_mps=1.0, azimuths=1024)

@@ -146,7 +146,8 @@ def synthetic_windows(n: int, t: int, c: int, seed: int = 0):
 def section_players(players: list[int], repeats: int) -> None:
     import jax
 
-    from dynslam_jax.pipeline import chunk_for, classify_windows, static_options
+    from dynslam_jax.classifier import static_options
+    from dynslam_jax.pipeline import chunk_for, classify_windows
 
     print(f"\n## 3a. time per window vs players per window (synthetic windows, t=20, {jax.devices()[0].platform}; "
           f"batch = chunk_for(n) windows within chunk_memory_mb=1024)")

@@ -28,6 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+import dynslam_jax.classifier as classifier
 import dynslam_jax.pipeline as pipeline
 from dynslam_jax import Params, classify_log, read_log
 from dynslam_jax.core import energy as energy_mod
@@ -41,7 +42,7 @@ ROOT = Path(__file__).resolve().parent.parent
 DATA = Path(os.environ.get("DYNSLAM_DATA", ROOT.parent / "shared" / "data"))
 FAMILIES = ("furnished_static", "furnished", "crowd", "stop_and_go")
 SEEDS = (1, 2)
-ORIGINAL_TERMS, ORIGINAL_EVIDENCE = energy_mod.energy_terms, pipeline.player_evidence
+ORIGINAL_TERMS, ORIGINAL_EVIDENCE = energy_mod.energy_terms, classifier.player_evidence
 
 
 def jump_prior(weight: float):
@@ -92,8 +93,8 @@ def main() -> None:
     head += [f"{name}: pseudo-AA / confirmed" for name, _, _ in logs]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for name, terms, evidence in ALTERNATIVES:
-        energy_mod.energy_terms = pipeline.energy_terms = terms or ORIGINAL_TERMS
-        pipeline.player_evidence = evidence or ORIGINAL_EVIDENCE
+        energy_mod.energy_terms = classifier.energy_terms = terms or ORIGINAL_TERMS
+        classifier.player_evidence = pipeline.player_evidence = evidence or ORIGINAL_EVIDENCE
         jax.clear_caches()  # the compiled programs hold the functions they were traced with
         per = {f: [] for f in FAMILIES}
         for fam, sc in scenes:
@@ -105,8 +106,8 @@ def main() -> None:
             cells.append(f"{s.pseudo_aa:.3f} / {s.dynamic_confirmed:.3f}")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
         print(lines[-1], flush=True)
-    energy_mod.energy_terms = pipeline.energy_terms = ORIGINAL_TERMS
-    pipeline.player_evidence = ORIGINAL_EVIDENCE
+    energy_mod.energy_terms = classifier.energy_terms = ORIGINAL_TERMS
+    classifier.player_evidence = pipeline.player_evidence = ORIGINAL_EVIDENCE
     text = "\n".join(lines) + f"\n\nSeeds {', '.join(map(str, SEEDS))} (training); total {time.perf_counter() - t0:.0f} s."
     print(text)
     out = ROOT / "experiments" / "results" / "clutter_alternatives.md"

@@ -37,7 +37,7 @@ from dynslam_jax import Params, read_log
 from dynslam_jax.core.energy import couplings
 from dynslam_jax.core.features import point_features, window_features
 from dynslam_jax.core.windows import gather_windows, window_indices
-from dynslam_jax.pipeline import initial_labels
+from dynslam_jax.classifier import initial_labels
 from dynslam_jax.sim import demo_scene
 from dynslam_jax.solvers import BASELINES, REGISTRY, SOLVERS, solve_couplings
 from provenance import provenance  # noqa: E402 (experiments/ is on the path)

@@ -11,7 +11,7 @@ from dynslam_jax import LaserLog, Params, classify, classify_log
 from dynslam_jax.core.features import observed_median, point_features, window_features
 from dynslam_jax.core.windows import gather_windows, window_indices
 from dynslam_jax.io.text import beam_angles
-from dynslam_jax.pipeline import initial_labels
+from dynslam_jax.classifier import initial_labels
 from dynslam_jax.sim import cast_circles, cast_segments
 
 from .reference import icm_reference, orient, paper_couplings, window_reference

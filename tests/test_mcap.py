@@ -24,7 +24,8 @@ from dynslam_jax.io import write_text_log
 from dynslam_jax.batch import read_cloud_log
 from dynslam_jax.io.mcap import cloud_xyz, read_mcap_log, write_mcap_clouds
 from dynslam_jax.io.ros2_msgs import MSGDEFS
-from dynslam_jax.pipeline import chunk_for, classify_point_windows, label_window, static_options
+from dynslam_jax.classifier import label_window, static_options
+from dynslam_jax.pipeline import chunk_for, classify_point_windows
 from dynslam_jax.sim import box_scene_3d, demo_scene
 
 runner = CliRunner()

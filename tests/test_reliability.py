@@ -31,7 +31,8 @@ from dynslam_jax.errors import OutputError
 from dynslam_jax.io.atomic import all_or_nothing, atomic_path, check_writable
 from dynslam_jax.io.mcap import write_mcap_log
 from dynslam_jax.log import LaserLog
-from dynslam_jax.pipeline import classify_windows, static_options
+from dynslam_jax.classifier import static_options
+from dynslam_jax.pipeline import classify_windows
 from dynslam_jax.sim import demo_scene
 
 ROOT = Path(__file__).resolve().parents[1]

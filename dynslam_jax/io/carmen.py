@@ -41,7 +41,7 @@ import numpy as np
 from .. import transforms as tf
 from ..errors import DynslamWarning, InputError, LogFormatError
 from ..log import LaserLog
-from .text import _floats, read_text
+from .textfile import parse_floats, read_text
 
 __all__ = ["read_carmen_log", "write_carmen_log", "flaser_angles", "LASER_RECORDS", "CARMEN_RECORDS"]
 
@@ -113,7 +113,7 @@ def _check_fields(path: Path, lineno: int, kind: str, tokens: list[str], expecte
 
 
 def _numbers(path: Path, lineno: int, kind: str, tokens: list[str]) -> np.ndarray:
-    values = _floats(path, lineno, tokens, f"the {kind} record")
+    values = parse_floats(path, lineno, tokens, f"the {kind} record")
     bad = ~np.isfinite(values) | (np.abs(values) > MAX_ABS)
     if bad.any():
         raise LogFormatError(

@@ -26,7 +26,7 @@ from .ros_read import (LASER_SCAN, NS, ODOMETRY, POINT_CLOUD2, TF_MESSAGE, Cloud
                        message_fields)
 
 __all__ = ["write_mcap_log", "write_labelled_copy", "write_mcap_clouds", "STATIC_TOPIC", "DYNAMIC_TOPIC",
-           "PERMANENT_TOPIC", "TRANSIENT_TOPIC", "LABELLED_SUFFIX"]
+           "PERMANENT_TOPIC", "TRANSIENT_TOPIC", "LABELLED_SUFFIX", "scan_message", "split_ranges", "stamps_ns"]
 
 STATIC_TOPIC = "/scan/static"
 DYNAMIC_TOPIC = "/scan/dynamic"
@@ -41,7 +41,9 @@ def _time(stamp_s: float) -> dict:
     return {"sec": ns // _NS, "nanosec": ns % _NS}
 
 
-def _stamps_ns(stamps: np.ndarray, what: str) -> np.ndarray:
+def stamps_ns(stamps: np.ndarray, what: str) -> np.ndarray:
+    """Stamps in seconds as int64 nanoseconds (MCAP's log times); negative ones are an InputError
+    naming ``what``."""
     ns = np.round(np.asarray(stamps, np.float64) * _NS).astype(np.int64)
     if ns.size and ns.min() < 0:
         raise InputError(f"{what}: time stamps must not be negative for MCAP (first {stamps[0]:g} s)")
@@ -53,7 +55,9 @@ def _increment(angles: np.ndarray) -> float:
     return float((angles[-1] - angles[0]) / (n - 1)) if n > 1 else 0.0
 
 
-def _scan_msg(header: dict, angles: np.ndarray, ranges: np.ndarray, range_min: float, range_max: float) -> dict:
+def scan_message(header: dict, angles: np.ndarray, ranges: np.ndarray, range_min: float, range_max: float) -> dict:
+    """A sensor_msgs/LaserScan message (a dict for mcap-ros2-support) of ``ranges`` (metres; +inf
+    no return) over evenly spaced ``angles`` (radians)."""
     inc = _increment(angles)
     return {
         "header": header,
@@ -69,7 +73,7 @@ def _scan_msg(header: dict, angles: np.ndarray, ranges: np.ndarray, range_min: f
     }
 
 
-def _split_ranges(ranges: np.ndarray, labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def split_ranges(ranges: np.ndarray, labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Ranges of the static and of the dynamic beams; the other beams +inf (REP 117: no return)."""
     r = np.asarray(ranges, np.float32)
     inf = np.float32(np.inf)
@@ -108,7 +112,7 @@ def write_mcap_log(
     for lab in (labels, map_labels):
         if lab is not None and lab.shape != log.ranges_m.shape:
             raise ValueError(f"labels have shape {lab.shape}, the log {log.ranges_m.shape}")
-    ns = _stamps_ns(log.stamps, log.source)
+    ns = stamps_ns(log.stamps, log.source)
     ranges = np.where(log.valid, log.ranges_m, np.float32(np.inf)).astype(np.float32)
     quats = tf.yaw_to_quat(log.laser_poses[:, 2])
     zeros36 = [0.0] * 36
@@ -146,11 +150,11 @@ def write_mcap_log(
             }]}
             w.write_message("/tf", schemas[TF_MESSAGE], tfm, log_time=t)
             header = {"stamp": stamp, "frame_id": laser_frame}
-            w.write_message("/scan", schemas[LASER_SCAN], _scan_msg(header, angles, ranges[k], range_min_m, range_max_m), log_time=t)
+            w.write_message("/scan", schemas[LASER_SCAN], scan_message(header, angles, ranges[k], range_min_m, range_max_m), log_time=t)
             for lab, topics in ((labels, (STATIC_TOPIC, DYNAMIC_TOPIC)), (map_labels, (PERMANENT_TOPIC, TRANSIENT_TOPIC))):
                 if lab is not None:
-                    for topic, part in zip(topics, _split_ranges(ranges[k], lab[k])):
-                        w.write_message(topic, schemas[LASER_SCAN], _scan_msg(header, angles, part, range_min_m,
+                    for topic, part in zip(topics, split_ranges(ranges[k], lab[k])):
+                        w.write_message(topic, schemas[LASER_SCAN], scan_message(header, angles, part, range_min_m,
                                                                                range_max_m), log_time=t)
         w.finish()
 
@@ -169,7 +173,7 @@ def _labelled_scans(msg, *label_rows: np.ndarray) -> list[dict]:
     base = _as_dict(msg)
     out = []
     for row in label_rows:
-        out += [{**base, "ranges": part.tolist()} for part in _split_ranges(np.asarray(msg.ranges, np.float32), row)]
+        out += [{**base, "ranges": part.tolist()} for part in split_ranges(np.asarray(msg.ranges, np.float32), row)]
     return out
 
 
@@ -293,7 +297,7 @@ def write_mcap_clouds(
     ``topic``; with ``poses`` (n, 4, 4), the sensor poses as Odometry on /odom too."""
     from mcap_ros2.writer import Writer as Ros2Writer
 
-    ns = _stamps_ns(stamps, str(path))
+    ns = stamps_ns(stamps, str(path))
     zeros36 = [0.0] * 36
     with atomic_path(path, suffix=".mcap") as tmp, open(tmp, "wb") as fh:
         w = Ros2Writer(fh)

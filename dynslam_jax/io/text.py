@@ -24,6 +24,8 @@ import numpy as np
 
 from ..errors import LogFormatError
 from ..log import LaserLog
+from .carmen import read_carmen_log
+from .textfile import first_record, parse_floats, read_text
 
 __all__ = ["read_text_log", "read_cmu_log", "write_text_log", "beam_angles", "CMU_RECORDS"]
 
@@ -42,44 +44,6 @@ def beam_angles(n_beams: int) -> np.ndarray:
     return -math.pi / 2 + np.arange(n_beams, dtype=np.float64) * (math.pi / n_beams)
 
 
-def _floats(path: Path, lineno: int, tokens: list[str], what: str) -> np.ndarray:
-    try:
-        return np.array(tokens, dtype=np.float64)
-    except ValueError:
-        for tok in tokens:
-            try:
-                float(tok)
-            except ValueError:
-                raise LogFormatError(
-                    path, f"expected numbers in {what}, found {tok[:20]!r}", lineno
-                ) from None
-        raise  # pragma: no cover - np.array failed for a reason float() accepts
-
-
-def read_text(path: Path) -> str:
-    """The text of a log file; unreadable, non-ASCII or NUL bytes are a LogFormatError."""
-    try:
-        raw = path.read_bytes()
-    except OSError as err:
-        raise LogFormatError(path, f"cannot read ({err.strerror or err})") from None
-    try:
-        text = raw.decode("ascii")
-    except UnicodeDecodeError as err:
-        line = raw.count(b"\n", 0, err.start) + 1
-        raise LogFormatError(path, "not a text log (non-ASCII bytes)", line) from None
-    if "\x00" in text:
-        raise LogFormatError(path, "not a text log (NUL bytes)", text[: text.index("\x00")].count("\n") + 1)
-    return text
-
-
-def _first_record(text: str) -> str:
-    for line in text.splitlines():
-        tokens = line.split(None, 1)
-        if tokens and not tokens[0].startswith("#"):
-            return tokens[0]
-    return ""
-
-
 def read_text_log(
     path: str | Path, *, max_range_m: float = 80.0, min_range_m: float = 0.0, scan_topic: str = ""
 ) -> LaserLog:
@@ -95,12 +59,10 @@ def read_text_log(
     """
     path = Path(path)
     text = read_text(path)
-    if _first_record(text) in ("",) + CMU_RECORDS:
+    if first_record(text) in ("",) + CMU_RECORDS:
         if scan_topic not in ("", "L"):
             raise LogFormatError(path, f"no laser record type {scan_topic!r}; this CMU robotdata log has L records")
         return read_cmu_log(path, max_range_m=max_range_m, min_range_m=min_range_m, text=text)
-    from .carmen import read_carmen_log
-
     return read_carmen_log(path, max_range_m=max_range_m, min_range_m=min_range_m, scan_topic=scan_topic, text=text)
 
 
@@ -144,7 +106,7 @@ def read_cmu_log(
                 raise LogFormatError(
                     path, f"an O record has 5 fields (O x y theta ts), found {len(tokens)}", lineno
                 )
-            values = _floats(path, lineno, tokens[1:], "the O record")
+            values = parse_floats(path, lineno, tokens[1:], "the O record")
             if not np.all(np.isfinite(values)):
                 raise LogFormatError(path, "the O record has a NaN or infinite value", lineno)
             continue
@@ -168,7 +130,7 @@ def read_cmu_log(
                 f"L record), found {len(tokens)}",
                 lineno,
             )
-        values = _floats(path, lineno, tokens[1:], "the L record")
+        values = parse_floats(path, lineno, tokens[1:], "the L record")
         if not np.all(np.isfinite(values)):
             col = int(np.argmin(np.isfinite(values))) + 2
             raise LogFormatError(

@@ -2,8 +2,8 @@
 
 Every output has ``scan(labelled, pose)`` (one labelled scan and the laser pose to show it at),
 ``grid(occupancy_grid, stamp)`` (the online map) and ``close(ok)``. :class:`McapOutput` encodes
-LaserScans as the MCAP writer of :mod:`dynslam_jax.io.mcap_write` does (``_scan_msg``,
-``_split_ranges``: the other beams +inf) and hands each message to the writer at once, in a
+LaserScans as the MCAP writer of :mod:`dynslam_jax.io.mcap_write` does (``scan_message``,
+``split_ranges``: the other beams +inf) and hands each message to the writer at once, in a
 temporary file beside the output that is renamed onto it when the stream ends (after an
 error or Ctrl-C nothing is left). The live view is :mod:`.live`.
 """
@@ -19,7 +19,7 @@ import numpy as np
 from .. import transforms as tf
 from ..errors import InputError
 from ..io.atomic import atomic_path
-from ..io.mcap_write import DYNAMIC_TOPIC, STATIC_TOPIC, _scan_msg, _split_ranges, _stamps_ns
+from ..io.mcap_write import DYNAMIC_TOPIC, STATIC_TOPIC, scan_message, split_ranges, stamps_ns
 from ..io.ros_read import LASER_SCAN, TF_MESSAGE
 from ..io.ros2_msgs import MSGDEFS
 from ..mapping.grid import OccupancyGrid, probabilities
@@ -120,7 +120,7 @@ class McapOutput:
         self.messages = 0
 
     def _ns(self, stamp: float) -> int:
-        return int(_stamps_ns(np.array([stamp]), self.source)[0])
+        return int(stamps_ns(np.array([stamp]), self.source)[0])
 
     def _write(self, topic: str, data: dict | bytes, ns: int) -> None:
         if isinstance(data, dict):
@@ -144,9 +144,9 @@ class McapOutput:
                           "rotation": {"x": 0.0, "y": 0.0, "z": float(q[2]), "w": float(q[3])}}}]}, ns)
         header = {"stamp": _stamp(ns), "frame_id": laser}
         ranges = np.where(s.valid, s.ranges_m, np.float32(np.inf)).astype(np.float32)
-        static, dynamic = _split_ranges(ranges, s.labels)
+        static, dynamic = split_ranges(ranges, s.labels)
         for topic, r in ((SCAN_TOPIC, ranges), (STATIC_TOPIC, static), (DYNAMIC_TOPIC, dynamic)):
-            self._write(topic, _scan_msg(header, self.angles, r, self.range_min_m, self.range_max_m), ns)
+            self._write(topic, scan_message(header, self.angles, r, self.range_min_m, self.range_max_m), ns)
 
     def grid(self, g: OccupancyGrid, stamp: float) -> None:
         ns = self._ns(stamp)

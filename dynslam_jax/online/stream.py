@@ -46,7 +46,7 @@ from ..config import Params
 from ..core.windows import WindowBatch, path_length, relative_poses, window_back
 from ..errors import InputError
 from ..log import LaserLog
-from .. import pipeline, poses
+from .. import classifier, pipeline, poses
 
 __all__ = ["Stream", "LabelledScan", "stream_log"]
 
@@ -171,13 +171,13 @@ class Stream:
         self.beam_angles_rad = angles
         empty = LaserLog(np.zeros((0, len(angles)), np.float32), np.zeros((0, len(angles)), bool), angles,
                          np.zeros((0, 3)), np.zeros(0), source)
-        pipeline._check_log(empty, params)  # the batch path's checks of solver and beams
+        pipeline.check_log(empty, params)  # the batch path's checks of solver and beams
         self.n_beams = len(angles)
         self.window = t = params.window
         self.back = window_back(t, params.window_placement)
         self._angles32 = jnp.asarray(angles, jnp.float32)
         self._num = params.numeric()
-        self._static = pipeline.static_options(params)
+        self._static = classifier.static_options(params)
         self._key = jax.random.PRNGKey(seed)
         self._keys, self._keys_block = None, -1
         self._offset = _TimeOffset(float(params.laser_time_offset_s))

@@ -22,7 +22,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .trajectory import Trajectory, drive
-from .world import HIP_HALF_WIDTH_M, LEG_RADIUS_M, Mover, _along, follow_path, travelled
+from .world import HIP_HALF_WIDTH_M, LEG_RADIUS_M, Mover, along, follow_path, travelled
 
 __all__ = ["Building", "Layout", "RouteKnobs", "RES_M", "random_building", "wall_segments", "robot_route", "walkers",
            "point_box_distance", "point_segment_distance", "random_hall", "Changes", "rearrange", "standers", "View",
@@ -992,7 +992,7 @@ def standers(b: Building, rng: np.random.Generator, n_people: int, robot: Trajec
                     sched = ((t_move - total / speed, t_move), (0.0, total))
                 mover = Mover("person", path, speed, schedule_s=sched[0], schedule_m=sched[1])
                 s, _ = mover.arc_at(times)
-                pos, _ = _along(path, s)
+                pos, _ = along(path, s)
                 if np.linalg.norm(pos - robot_xy, axis=1).min() >= min_gap_m:
                     people.append(mover)
                     break

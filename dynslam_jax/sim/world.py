@@ -32,7 +32,7 @@ from .trajectory import Trajectory
 
 __all__ = [
     "World", "Mover", "Sensor", "OdometryNoise", "Scene", "simulate", "follow_path",
-    "travelled", "odometry", "cast_scene", "fixture_present", "sensor_angles", "LEG_RADIUS_M", "FINE_DT_S",
+    "travelled", "odometry", "cast_scene", "fixture_present", "sensor_angles", "along", "LEG_RADIUS_M", "FINE_DT_S",
 ]
 
 LEG_RADIUS_M = 0.07  # a leg seen by a laser at knee height
@@ -225,7 +225,7 @@ def follow_path(path: np.ndarray, s: np.ndarray, *, loop: bool) -> tuple[np.ndar
     return here, np.arctan2(step[:, 1], step[:, 0])
 
 
-def _along(path: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def along(path: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Position (N, 2) and heading (N,) at arc lengths s (N,) of an open polyline, clamped to its
     ends; the heading is the path's own direction (a timetable may run the path backwards)."""
     pts, cum = _polyline(path, False)
@@ -304,7 +304,7 @@ def _mover_states(movers: list[Mover], t: np.ndarray):
     for idx, m in enumerate(movers):
         s, mov = m.arc_at(t)
         if m.schedule_s:  # a timetable drives backwards too: the heading is the path's, not the travel's
-            xy, heading = _along(m.path, m.start_m + s)
+            xy, heading = along(m.path, m.start_m + s)
         else:
             xy, heading = follow_path(m.path, m.start_m + s, loop=m.loop)
         moving.append(mov)

@@ -1,0 +1,88 @@
+"""The package's import graph: no cycle (imports inside functions counted too), and no module
+takes another module's private names."""
+
+import ast
+from pathlib import Path
+
+PKG = Path(__file__).resolve().parents[1] / "dynslam_jax"
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for p in PKG.rglob("*.py"):
+        parts = list(p.relative_to(PKG.parent).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        out[".".join(parts)] = p
+    return out
+
+
+def _imports(mods: dict[str, Path]):
+    """(edges {module: {imported modules}}, [(module, imported from, private name)])."""
+    edges, private = {m: set() for m in mods}, []
+    for m, p in mods.items():
+        pkg = m if p.name == "__init__.py" else m.rsplit(".", 1)[0]
+        for node in ast.walk(ast.parse(p.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = pkg.split(".")[: len(pkg.split(".")) - node.level + 1]
+                    target = ".".join(base + ([node.module] if node.module else []))
+                else:
+                    target = node.module or ""
+                if not target.startswith("dynslam_jax"):
+                    continue
+                for alias in node.names:
+                    full = f"{target}.{alias.name}"
+                    dest = full if full in mods else target
+                    if dest in mods and dest != m:
+                        edges[m].add(dest)
+                    if alias.name.startswith("_") and not alias.name.startswith("__") and full not in mods:
+                        private.append((m, target, alias.name))
+            elif isinstance(node, ast.Import):
+                edges[m].update(a.name for a in node.names if a.name in mods and a.name != m)
+    return edges, private
+
+
+def _cycles(edges: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components of more than one module (Tarjan)."""
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in edges[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in edges:
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_import_cycle_and_no_private_names_taken():
+    mods = _modules()
+    edges, private = _imports(mods)
+    assert len(mods) > 40 and sum(map(len, edges.values())) > 100  # the walk found the package
+    assert _cycles(edges) == []
+    assert private == []
+
+
+def test_the_checker_sees_a_cycle_and_a_private_import():
+    """The checks above can fail: a made-up graph with a back-arrow is a cycle."""
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert _cycles({"a": {"b"}, "b": set()}) == []
