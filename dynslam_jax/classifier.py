@@ -116,7 +116,7 @@ def max_iter_for(params: Params) -> int:
     """The solver's iteration bound: ``max_sweeps`` for the sweep-based descents, the
     method's own default for the others."""
     method = METHODS[params.solver]
-    return params.max_sweeps if method.counts_sweeps else method.defaultmax_iter_for
+    return params.max_sweeps if method.counts_sweeps else method.default_max_iter
 
 
 def map_options(params: Params) -> dict:

@@ -123,7 +123,7 @@ def test_unknown_parameters_get_a_suggestion(tmp_path, room):
 def test_set_reads_on_off_parameters_as_words():
     """--set gives strings: every command's --set (sweep, stream) goes through Params.from_dict,
     which reads true/false for an on/off parameter and refuses anything else."""
-    from dynslam_jax.cli import _set_params
+    from dynslam_jax.cli import set_params as _set_params
 
     assert _set_params(Params(), ["pair_normalise=false", "window=7"]).pair_normalise is False
     assert _set_params(Params(pair_normalise=False), ["pair_normalise=True"]).pair_normalise is True

@@ -1,0 +1,5 @@
+"""``python -m dynslam_jax.cli``."""
+
+from . import main
+
+main()
