@@ -4,11 +4,11 @@ Lengths are metres, angles radians. Fields fall in two kinds:
 
 * *static* fields change the compiled program (window length, which solver, loop bounds,
   policies chosen by name). Changing them recompiles.
-* *numeric* fields travel into the compiled program as arrays (:class:`NumericParams`), so a
-  sweep over them reuses one compilation (and can be vmapped).
-
-The *mapping* fields (``icp_*``, ``kiss_*``, ``map_*``, ``grid_*``) are read by the numpy
-mapper after classification and never enter a compiled program.
+* *numeric* fields, declared with a ``unit``, travel into the compiled program as arrays
+  (:data:`NumericParams`, derived from those fields, as :data:`NUMERIC_UNITS` is), so a sweep
+  over them reuses one compilation (and can be vmapped).
+* the *host* fields, neither (the numpy mapper's ``icp_*``, ``kiss_*``, ``map_max_range_m``,
+  ``grid_*``), are read after classification and never enter a compiled program.
 
 ``Params.from_file`` reads JSON or TOML; ``Params.to_json`` writes what a run used, and every
 output of ``dynslam classify`` carries that JSON.
@@ -30,9 +30,14 @@ from .solvers.methods import BASELINES, METHODS, SOLVERS
 __all__ = ["Params", "NumericParams", "NUMERIC_UNITS", "DEFAULT_PARAMS"]
 
 
-def _field(default: Any, doc: str, *, static: bool, choices: tuple[str, ...] | None = None):
+def _field(default: Any, doc: str, *, static: bool, choices: tuple[str, ...] | None = None, unit: str = ""):
+    """A Params field. ``static``: compiled in (a change recompiles); ``unit``: a numeric field
+    (it enters the compiled program as an array, :data:`NumericParams`; static ones have none);
+    neither: read on the host only (the mapping fields)."""
+    if static and unit:
+        raise TypeError("a static field is compiled in; only numeric fields have a unit")
     return dataclasses.field(
-        default=default, metadata={"doc": doc, "static": static, "choices": choices}
+        default=default, metadata={"doc": doc, "static": static, "choices": choices, "unit": unit}
     )
 
 
@@ -104,7 +109,7 @@ class Params:
         choices=("forward", "centered", "past"),
     )
     gate_radius_m: float = _field(
-        0.54602, "nearest neighbours farther than this are no match", static=False
+        0.54602, "nearest neighbours farther than this are no match", static=False, unit='m'
     )
     association: str = _field(
         "projective",
@@ -119,21 +124,21 @@ class Params:
         3, "projective: companion beams examined on either side of the bearing", static=True
     )
     edge_max_m: float = _field(
-        1.0, "projective: longest edge between consecutive endpoints taken as one surface", static=False
+        1.0, "projective: longest edge between consecutive endpoints taken as one surface", static=False, unit='m'
     )
     edge_per_range: float = _field(
         0.5, "projective: longest edge grows by this many metres per metre of range (grazing walls)",
-        static=False,
+        static=False, unit='m/m of range',
     )
     occlusion_margin_m: float = _field(
-        0.3, "projective: a return this much in front of a point hides it", static=False
+        0.3, "projective: a return this much in front of a point hides it", static=False, unit='m'
     )
     align_iterations: int = _field(
         0, "projective: Gauss-Newton steps of robust point-to-line ICP correcting each "
         "companion's odometry before measuring (0: odometry as it is)", static=True
     )
     align_kernel_m: float = _field(
-        0.1, "alignment: scale of the Geman-McClure kernel on point-to-line residuals", static=False
+        0.1, "alignment: scale of the Geman-McClure kernel on point-to-line residuals", static=False, unit='m'
     )
     # --- poses (dynslam_jax/poses.py, before the windows) --------------------------------
     laser_time_offset_s: float = _field(
@@ -167,22 +172,22 @@ class Params:
     )
     # --- features --------------------------------------------------------------------------
     delta0_m: float = _field(
-        0.011046, "delta: pose-and-range uncertainty at zero distance travelled", static=False
+        0.011046, "delta: pose-and-range uncertainty at zero distance travelled", static=False, unit='m'
     )
     delta_per_m: float = _field(
-        0.01, "growth of delta per metre travelled between the two scans (m/m)", static=False
+        0.01, "growth of delta per metre travelled between the two scans (m/m)", static=False, unit='m/m travelled'
     )
     delta_per_turn: float = _field(
         0.002524, "growth of delta per radian turned between the two scans, per metre of the point's "
-        "range (m/(rad m)): heading error grows with the rotation", static=False
+        "range (m/(rad m)): heading error grows with the rotation", static=False, unit='m/(rad m of range)'
     )
     delta_per_range: float = _field(
-        0.001761, "projective: growth of delta per metre of the point's range (m/m)", static=False
+        0.001761, "projective: growth of delta per metre of the point's range (m/m)", static=False, unit='m/m of range'
     )
     propensity_cap: float = _field(
         1.89672, "each companion's |d_i - d_j| in the propensity is clipped to this (multiples "
         "of delta; inf: the paper's Eq. 13), so a few outlying companions cannot make two alike "
-        "players repel", static=False,
+        "players repel", static=False, unit='multiples of delta',
     )
     evidence: str = _field(
         "median", "a player's own evidence, thresholded by the start and by the field: the 'mean' "
@@ -192,7 +197,7 @@ class Params:
     sigma_min: float = _field(
         1e-3,
         "floor on the spread sigma_i of normalised displacements; sizes are 1/max(sigma, this)",
-        static=False,
+        static=False, unit='normalised displacement',
     )
     # --- solving ---------------------------------------------------------------------------
     init: str = _field(
@@ -205,11 +210,11 @@ class Params:
     )
     init_threshold: float = _field(
         3.708427, "a player starts dynamic if its mean normalised displacement exceeds this",
-        static=False,
+        static=False, unit='multiples of delta',
     )
     # --- energy (core/energy.py: E = pairwise + field + spatial coherence) -----------------
     pair_weight: float = _field(
-        0.02562, "weight of the paper's pairwise term (Eq. 12: sizes and propensities)", static=False
+        0.02562, "weight of the paper's pairwise term (Eq. 12: sizes and propensities)", static=False, unit='unitless'
     )
     pair_normalise: bool = _field(
         True, "scale the pairwise couplings symmetrically so that every player's pairwise mass is "
@@ -220,28 +225,28 @@ class Params:
         "weight of the external field, each player's own evidence c_i * clip(init_threshold - "
         "mean_d_i, -field_cap, field_cap) (c_i its share of observing companions), in units of "
         "the window's coupling scale (0: the paper's energy)",
-        static=False,
+        static=False, unit='coupling scales',
     )
     field_cap: float = _field(
-        6.0, "the field's evidence is clipped to +-this many multiples of delta", static=False
+        6.0, "the field's evidence is clipped to +-this many multiples of delta", static=False, unit='multiples of delta'
     )
     smooth_weight: float = _field(
         0.020846,
         "weight of the spatial coherence between neighbouring players on one surface, in units of "
         "the window's coupling scale (0: none, the paper's energy)",
-        static=False,
+        static=False, unit='coupling scales',
     )
     smooth_radius_m: float = _field(
         0.1, "coherence: neighbours' endpoints lie within this distance (plus smooth_per_range)",
-        static=False,
+        static=False, unit='m',
     )
     smooth_per_range: float = _field(
         0.05, "coherence: the neighbour distance grows by this many metres per metre of range",
-        static=False,
+        static=False, unit='m/m of range',
     )
     smooth_contrast: float = _field(
         float("inf"), "coherence: a link is weighed by exp(-|e_i - e_j| / this), e the players' evidence "
-        "(multiples of delta; inf: every neighbour alike)", static=False,
+        "(multiples of delta; inf: every neighbour alike)", static=False, unit='multiples of delta',
     )
     smooth_span: int = _field(
         2, "coherence, 2D: beams at most this many apart in the scan can be neighbours", static=True
@@ -250,13 +255,13 @@ class Params:
         0.3,
         "temperature of the mean-field marginals of the differentiable classifier (dynslam tune), "
         "in units of the row-normalised local field (unitless; -> 0 approaches single-flip descent)",
-        static=False,
+        static=False, unit='normalised local field',
     )
     mf_prior: float = _field(
         0.3,
         "weight of the initial-threshold labels as an external field in the mean-field fixed point "
         "of the differentiable classifier (unitless, relative to the normalised local field)",
-        static=False,
+        static=False, unit='normalised local field',
     )
     solver: str = _field(
         "seeded", "energy minimiser, one of dynslam_jax.SOLVERS (docs/solvers.md: why seeded), or a baseline "
@@ -271,7 +276,7 @@ class Params:
         choices=("size", "displacement"),
     )
     min_observed: float = _field(
-        1.0, "projective: companions that must observe a beam for it to be a player", static=False
+        1.0, "projective: companions that must observe a beam for it to be a player", static=False, unit='companions'
     )
     max_sweeps: int = _field(
         10, "bound on the sweeps of single-flip descent (icm, icm_random; the other solvers use "
@@ -315,42 +320,42 @@ class Params:
     )
     map_delta0_m: float = _field(
         0.022242, "map labels: uncertainty of an endpoint seen from another time of the log (map poses, range), "
-        "at zero range", static=False,
+        "at zero range", static=False, unit='m',
     )
     map_delta_per_range: float = _field(
-        0.01625, "map labels: its growth per metre of range from that keyframe (m/m)", static=False
+        0.01625, "map labels: its growth per metre of range from that keyframe (m/m)", static=False, unit='m/m of range'
     )
     map_delta_per_turn: float = _field(
         0.031519, "map labels: its growth per radian the two scans turn per scan, per metre of range (a sweep "
-        "taken while turning is skewed), m/(rad m)", static=False,
+        "taken while turning is skewed), m/(rad m)", static=False, unit='m/(rad m of range)',
     )
     map_through: float = _field(
         1.671189, "map labels: a keyframe sees through an endpoint when it sees past it and its surface near the "
-        "bearing lies more than this many map deltas away", static=False,
+        "bearing lies more than this many map deltas away", static=False, unit='multiples of the map delta',
     )
     map_min_incidence_rad: float = _field(
         0.26, "map labels: a keyframe's ray meeting an endpoint's surface at less than this passes beside it "
-        "within the poses' error and does not see through it (radians)", static=False,
+        "within the poses' error and does not see through it (radians)", static=False, unit='rad',
     )
     map_hit_weight: float = _field(
         1.881893, "map labels: a keyframe that hits an endpoint outside the stretch of time its hits are explained "
-        "by cancels this many that see through it", static=False,
+        "by cancels this many that see through it", static=False, unit='keyframes per keyframe',
     )
     map_threshold: float = _field(
         0.738469, "map labels: keyframes seeing through an endpoint outside the stretch of time that best explains "
         "its hits, at which it starts not permanent; the long-horizon field is clip(this - that count, "
-        "+-map_field_cap)", static=False,
+        "+-map_field_cap)", static=False, unit='keyframes',
     )
     map_field_cap: float = _field(
-        4.0, "map labels: the long-horizon field is clipped to +- this many keyframes", static=False
+        4.0, "map labels: the long-horizon field is clipped to +- this many keyframes", static=False, unit='keyframes'
     )
     map_smooth_weight: float = _field(
         0.851761, "map labels: spatial coherence of neighbouring beams (the window energy's neighbours), in "
-        "keyframes of the long-horizon field", static=False,
+        "keyframes of the long-horizon field", static=False, unit='keyframes',
     )
     map_motion_weight: float = _field(
         2.127397, "map labels: a beam labelled dynamic (moving within its window) is pushed towards not "
-        "permanent by this many keyframes of the long-horizon field", static=False,
+        "permanent by this many keyframes of the long-horizon field", static=False, unit='keyframes',
     )
     # --- execution -------------------------------------------------------------------------
     chunk_windows: int = _field(
@@ -686,78 +691,14 @@ def unknown_parameters(names) -> str:
     return f"unknown parameters {listed}; see dynslam params"
 
 
-class NumericParams(NamedTuple):
-    """Numeric parameters as traced arrays (each a float32 scalar, or a batch for sweeps)."""
+#: Unit of each numeric parameter (``dynslam sweep --list``): the fields declared with one.
+NUMERIC_UNITS = {f.name: f.metadata["unit"] for f in dataclasses.fields(Params) if f.metadata["unit"]}
 
-    gate_radius_m: Any  # () metres
-    delta0_m: Any  # () metres
-    delta_per_m: Any  # () metres per metre travelled
-    sigma_min: Any  # () unitless (normalised displacement)
-    propensity_cap: Any  # () multiples of delta
-    init_threshold: Any  # () unitless (multiples of delta)
-    edge_max_m: Any  # () metres
-    edge_per_range: Any  # () metres per metre of range
-    occlusion_margin_m: Any  # () metres
-    align_kernel_m: Any  # () metres
-    delta_per_range: Any  # () metres per metre of range
-    delta_per_turn: Any  # () metres per radian turned per metre of range
-    min_observed: Any  # () count of companions
-    mf_temperature: Any  # () unitless (normalised local field)
-    mf_prior: Any  # () unitless (normalised local field)
-    pair_weight: Any  # () unitless
-    field_weight: Any  # () coupling scales
-    field_cap: Any  # () multiples of delta
-    smooth_weight: Any  # () coupling scales
-    smooth_radius_m: Any  # () metres
-    smooth_per_range: Any  # () metres per metre of range
-    smooth_contrast: Any  # () multiples of delta
-    map_delta0_m: Any  # () metres
-    map_delta_per_range: Any  # () metres per metre of range
-    map_delta_per_turn: Any  # () metres per radian per scan per metre of range
-    map_through: Any  # () multiples of the map delta
-    map_min_incidence_rad: Any  # () radians
-    map_hit_weight: Any  # () keyframes per keyframe
-    map_threshold: Any  # () keyframes
-    map_field_cap: Any  # () keyframes
-    map_smooth_weight: Any  # () keyframes
-    map_motion_weight: Any  # () keyframes
-
-
-#: Unit of each numeric parameter (``dynslam sweep --list``).
-NUMERIC_UNITS = {
-    "gate_radius_m": "m",
-    "delta0_m": "m",
-    "delta_per_m": "m/m travelled",
-    "sigma_min": "normalised displacement",
-    "propensity_cap": "multiples of delta",
-    "init_threshold": "multiples of delta",
-    "edge_max_m": "m",
-    "edge_per_range": "m/m of range",
-    "occlusion_margin_m": "m",
-    "align_kernel_m": "m",
-    "delta_per_range": "m/m of range",
-    "delta_per_turn": "m/(rad m of range)",
-    "min_observed": "companions",
-    "mf_temperature": "normalised local field",
-    "mf_prior": "normalised local field",
-    "pair_weight": "unitless",
-    "field_weight": "coupling scales",
-    "field_cap": "multiples of delta",
-    "smooth_weight": "coupling scales",
-    "smooth_radius_m": "m",
-    "smooth_per_range": "m/m of range",
-    "smooth_contrast": "multiples of delta",
-    "map_delta0_m": "m",
-    "map_delta_per_range": "m/m of range",
-    "map_delta_per_turn": "m/(rad m of range)",
-    "map_through": "multiples of the map delta",
-    "map_min_incidence_rad": "rad",
-    "map_hit_weight": "keyframes per keyframe",
-    "map_threshold": "keyframes",
-    "map_field_cap": "keyframes",
-    "map_smooth_weight": "keyframes",
-    "map_motion_weight": "keyframes",
-}
+#: The numeric parameters as traced arrays, each a float32 scalar (or a batch, for sweeps), in
+#: the order Params declares them: exactly the fields declared with a unit.
+NumericParams = NamedTuple("NumericParams", [(name, Any) for name in NUMERIC_UNITS])
+NumericParams.__doc__ = ("Numeric parameters as traced arrays (each a float32 scalar, or a batch for sweeps); "
+                         "units in NUMERIC_UNITS.")
 
 DEFAULT_PARAMS = Params()
 

@@ -37,12 +37,13 @@ class LogFormatError(DynslamError):
         super().__init__(f"{where}: {message}")
 
 
-class ConfigError(DynslamError):
-    """A parameter value or a configuration file is not acceptable."""
+class ConfigError(DynslamError, ValueError):
+    """A parameter value, an option or a configuration file is not acceptable (also a ValueError)."""
 
 
-class InputError(DynslamError):
-    """Inputs that are well-formed but cannot be processed (e.g. a log too short)."""
+class InputError(DynslamError, ValueError):
+    """Inputs that cannot be processed: arrays of the wrong shape or values, a log too short
+    (also a ValueError, which such misuse raised before)."""
 
 
 class OutputError(InputError):

@@ -39,7 +39,7 @@ import numpy as np
 
 from .core.windows import path_length
 from .log import LaserLog
-from .mapping.se2 import between, compose, wrap_angle
+from .se2 import between, compose, wrap_angle
 
 __all__ = ["MapPoses", "keyframes", "map_poses", "companion_keyframes", "long_companions", "with_poses", "INLIER_M",
            "MIN_INLIERS"]

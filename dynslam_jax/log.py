@@ -6,6 +6,7 @@ import dataclasses
 from typing import NamedTuple
 
 import numpy as np
+from .errors import InputError
 
 __all__ = ["LaserLog", "CloudLog", "RangeImages"]
 
@@ -35,13 +36,13 @@ class LaserLog:
     def __post_init__(self) -> None:
         n_scans, n_beams = self.ranges_m.shape
         if self.valid.shape != (n_scans, n_beams):
-            raise ValueError(f"valid has shape {self.valid.shape}, ranges {self.ranges_m.shape}")
+            raise InputError(f"valid has shape {self.valid.shape}, ranges {self.ranges_m.shape}")
         if self.beam_angles_rad.shape != (n_beams,):
-            raise ValueError(f"beam_angles_rad has shape {self.beam_angles_rad.shape}, expected ({n_beams},)")
+            raise InputError(f"beam_angles_rad has shape {self.beam_angles_rad.shape}, expected ({n_beams},)")
         if self.laser_poses.shape != (n_scans, 3):
-            raise ValueError(f"laser_poses has shape {self.laser_poses.shape}, expected ({n_scans}, 3)")
+            raise InputError(f"laser_poses has shape {self.laser_poses.shape}, expected ({n_scans}, 3)")
         if self.stamps.shape != (n_scans,):
-            raise ValueError(f"stamps has shape {self.stamps.shape}, expected ({n_scans},)")
+            raise InputError(f"stamps has shape {self.stamps.shape}, expected ({n_scans},)")
 
     @property
     def n_scans(self) -> int:
@@ -121,19 +122,19 @@ class CloudLog:
     def __post_init__(self) -> None:
         n_scans, n_points, dim = self.points_m.shape
         if dim != 3:
-            raise ValueError(f"points_m has shape {self.points_m.shape}, expected (n_scans, n_points, 3)")
+            raise InputError(f"points_m has shape {self.points_m.shape}, expected (n_scans, n_points, 3)")
         if self.valid.shape != (n_scans, n_points):
-            raise ValueError(f"valid has shape {self.valid.shape}, expected ({n_scans}, {n_points})")
+            raise InputError(f"valid has shape {self.valid.shape}, expected ({n_scans}, {n_points})")
         if self.poses.shape != (n_scans, 4, 4):
-            raise ValueError(f"poses has shape {self.poses.shape}, expected ({n_scans}, 4, 4)")
+            raise InputError(f"poses has shape {self.poses.shape}, expected ({n_scans}, 4, 4)")
         if self.stamps.shape != (n_scans,):
-            raise ValueError(f"stamps has shape {self.stamps.shape}, expected ({n_scans},)")
+            raise InputError(f"stamps has shape {self.stamps.shape}, expected ({n_scans},)")
         if not 1 <= self.n_players <= n_points:
-            raise ValueError(f"n_players={self.n_players} must lie in [1, {n_points}]")
+            raise InputError(f"n_players={self.n_players} must lie in [1, {n_points}]")
         if self.images is not None and (self.images.cells.ndim != 4 or self.images.cells.shape[0] != n_scans
                                         or self.images.cells.shape[3] != 8
                                         or self.images.elevations_rad.shape != self.images.cells.shape[1:2]):
-            raise ValueError(f"images: cells {self.images.cells.shape}, elevations {self.images.elevations_rad.shape}; "
+            raise InputError(f"images: cells {self.images.cells.shape}, elevations {self.images.elevations_rad.shape}; "
                              f"expected ({n_scans}, H, W, 8) and (H,)")
 
     @property

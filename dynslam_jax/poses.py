@@ -34,13 +34,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import se2
 from .core.features import endpoints
 from .core.projective import align_companion, local_match, to_companion
 from .core.windows import relative_poses
 from .log import LaserLog
 
 __all__ = [
-    "PoseRefinement", "align_consecutive", "align_pairs", "refine_poses", "compose", "TimeOffset", "estimate_time_offset",
+    "PoseRefinement", "align_consecutive", "align_pairs", "refine_poses", "TimeOffset", "estimate_time_offset",
     "apply_time_offset", "interpolate_poses", "prepare_log",
 ]
 
@@ -154,12 +155,6 @@ def align_consecutive(log: LaserLog, params, *, gap: int = 1, first: np.ndarray 
     return np.concatenate(out), odo
 
 
-def compose(pose: np.ndarray, inc: np.ndarray) -> np.ndarray:
-    """pose (3,) composed with an increment (3,) given in its frame."""
-    c, s = np.cos(pose[2]), np.sin(pose[2])
-    return np.array([pose[0] + c * inc[0] - s * inc[1], pose[1] + s * inc[0] + c * inc[1], pose[2] + inc[2]])
-
-
 def refine_poses(log: LaserLog, params) -> PoseRefinement:
     """Laser poses whose increments align consecutive scans (see the module docstring)."""
     aligned, odo = align_consecutive(log, params)
@@ -171,7 +166,7 @@ def refine_poses(log: LaserLog, params) -> PoseRefinement:
     poses = np.empty_like(log.laser_poses)
     poses[0] = log.laser_poses[0]
     for k in range(len(inc)):
-        poses[k + 1] = compose(poses[k], inc[k])
+        poses[k + 1] = se2.compose(poses[k], inc[k], wrap=False)
     return PoseRefinement(poses, inc, odo, ok)
 
 

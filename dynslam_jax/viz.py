@@ -212,31 +212,17 @@ def label_figure(
     return fig, axes, scale
 
 
-def plot_labels(
-    log: LaserLog,
-    labels: np.ndarray,
-    path: str | Path,
-    *,
-    truth: np.ndarray | None = None,
-    title: str = "",
-    scans: slice | None = None,
-    px_per_m: float = PX_PER_M,
-    max_px: int = MAX_PX,
-    map_labels: np.ndarray | None = None,
-    map_truth: np.ndarray | None = None,
-    poses: np.ndarray | None = None,
-    bounds: tuple[float, float, float, float] | None = None,
-) -> Path:
+def plot_labels(log: LaserLog, labels: np.ndarray, path: str | Path, **figure) -> Path:
     """Draw the beam endpoints of ``scans`` in the frame of ``poses`` (the classifier's laser
     poses, e.g. ``Classification.poses``; None: the log's odometry): static grey, dynamic red,
     the laser path blue; with ``map_labels``, the static beams that are not a permanent part of
     the world orange (transient); with ``truth`` (and ``map_truth``), a second panel shows the
     true labels. Cropped to what the scans see (:func:`extent`) and sized by it (see the module
-    doc). Written atomically as PNG."""
+    doc). Written atomically as PNG. ``figure``: the keyword arguments of :func:`label_figure`
+    (truth, title, scans, px_per_m, max_px, map_labels, map_truth, poses, bounds)."""
     import matplotlib.pyplot as plt
 
-    fig, _, _ = label_figure(log, labels, truth=truth, title=title, scans=scans, px_per_m=px_per_m, max_px=max_px,
-                             map_labels=map_labels, map_truth=map_truth, poses=poses, bounds=bounds)
+    fig, _, _ = label_figure(log, labels, **figure)
     path = Path(path)
     with atomic_path(path, suffix=".png") as tmp:
         fig.savefig(tmp, dpi=DPI, format="png")

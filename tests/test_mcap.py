@@ -15,6 +15,7 @@ from mcap_ros2.writer import Writer as Ros2Writer
 from typer.testing import CliRunner
 
 from dynslam_jax import CloudLog, LogFormatError, Params, classify, classify_cloud_log, read_labels, read_log
+from dynslam_jax import se2
 from dynslam_jax import transforms as tf
 from dynslam_jax.cli import app
 from dynslam_jax.clouds import downsample_to
@@ -130,7 +131,7 @@ def _write_tf_only(path, *, extra_scan_topic=None, scan_type=None):
         w.write_message("/tf_static", tfs, {"transforms": [_tf("base_link", "laser", 0.0, *MOUNT)]}, log_time=1)
         for k in range(11):  # odometry at 10 Hz on /tf only
             t = 1.0 + 0.1 * k
-            x, y, yaw = tf.se2_exp(TWIST * (t - 1.0))
+            x, y, yaw = se2.exp(TWIST * (t - 1.0))
             w.write_message("/tf", tfs, {"transforms": [_tf("odom", "base_link", t, x, y, yaw)]}, log_time=int(t * 1e9))
         for k in range(4):  # scans between the odometry stamps
             t = 1.03 + 0.25 * k
@@ -157,7 +158,7 @@ def test_tf_only_mcap_nan_inf_and_static_offset(tmp_path):
     np.testing.assert_array_equal(log.valid, raw == 1.0)
     np.testing.assert_array_equal(log.ranges_m[log.valid], 1.0)
     # Interpolated on the arc (SE(2) interpolation is exact for a constant twist), then the mount.
-    truth = tf.se2_compose(tf.se2_exp(TWIST[None] * (stamps - 1.0)[:, None]), MOUNT[None])
+    truth = se2.compose(se2.exp(TWIST[None] * (stamps - 1.0)[:, None]), MOUNT[None])
     np.testing.assert_allclose(log.laser_poses, truth, atol=1e-9)
     # The same file read with the frame named explicitly, and with the tf topic named.
     np.testing.assert_allclose(read_mcap_log(path, odom_topic="/tf", odom_frame="odom").laser_poses, truth, atol=1e-9)
@@ -166,22 +167,22 @@ def test_tf_only_mcap_nan_inf_and_static_offset(tmp_path):
 def test_se2_interpolation_against_a_loop():
     rng = np.random.default_rng(0)
     times = np.cumsum(rng.uniform(0.1, 1.0, 6))
-    poses = np.column_stack([rng.normal(size=(6, 2)), tf.wrap_angle(rng.normal(size=6) * 2)])
+    poses = np.column_stack([rng.normal(size=(6, 2)), se2.wrap_angle(rng.normal(size=6) * 2)])
     query = rng.uniform(times[0], times[-1], 20)
-    got = tf.se2_interpolate(times, poses, query)
+    got = se2.interpolate(times, poses, query)
     for q, g in zip(query, got):
         i = min(int(np.searchsorted(times, q, side="right")) - 1, len(times) - 2)
         s = (q - times[i]) / (times[i + 1] - times[i])
         a, b = poses[i], poses[i + 1]
-        rel = tf.se2_compose(tf.se2_inverse(a), b)
+        rel = se2.compose(se2.inverse(a), b)
         # exp(s * log(rel)) by composing n small steps of log(rel)/n (n -> inf: the geodesic)
-        step = tf.se2_exp(tf.se2_log(rel) * s / 2000)
+        step = se2.exp(se2.log(rel) * s / 2000)
         p = a.copy()
         for _ in range(2000):
-            p = tf.se2_compose(p, step)
+            p = se2.compose(p, step)
         np.testing.assert_allclose(g[:2], p[:2], atol=1e-7)
-        assert abs(tf.wrap_angle(g[2] - p[2])) < 1e-7
-    np.testing.assert_allclose(tf.se2_interpolate(times, poses, times), poses, atol=1e-9)
+        assert abs(se2.wrap_angle(g[2] - p[2])) < 1e-7
+    np.testing.assert_allclose(se2.interpolate(times, poses, times), poses, atol=1e-9)
 
 
 # ------------------------------------------------------------------------------ errors

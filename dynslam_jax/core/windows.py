@@ -10,7 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import ConfigError, InputError
 from ..log import LaserLog
 
 #: Window placements :func:`window_indices` accepts (``Params.window_placement``).
@@ -46,7 +46,7 @@ def window_indices(n_scans: int, window: int, placement: str = "forward") -> tup
             f"a window of {window} scans needs at least {window + 1} scans, the log has {n_scans}"
         )
     if placement not in PLACEMENTS:
-        raise ValueError(f"placement must be one of {PLACEMENTS}, got {placement!r}")
+        raise ConfigError(f"placement must be one of {PLACEMENTS}, got {placement!r}")
     ref = np.arange(n_scans)
     back = window_back(window, placement)
     start = np.clip(ref - back, 0, n_scans - 1 - window)  # first scan of the t+1 block
@@ -252,7 +252,7 @@ def gather_cloud_windows(
     lo = int(nbr.min())
     span = int(nbr.max()) + 1 - lo
     if span > slab_scans:
-        raise ValueError(f"windows span {span} scans, more than the slab's {slab_scans}")
+        raise ConfigError(f"windows span {span} scans, more than the slab's {slab_scans}")
     rel = np.linalg.inv(poses[nbr]) @ poses[ref][:, None]  # (W, t, 4, 4): reference -> companion
     batch = CloudWindowBatch(
         q=points[ref, :n_players],

@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import transforms as tf
+from .. import se2
 from ..errors import DynslamWarning, InputError, LogFormatError
 from ..log import LaserLog
 from .textfile import parse_floats, read_text
@@ -313,8 +313,8 @@ def _interpolated_poses(path, kind, stamps_2, lines, odom, odom_stamps, params):
             path, f"no {kind} scan lies within the ODOM records' time span [{ot[0]:.3f}, {ot[-1]:.3f}] s "
             f"(scans from {stamps.min():.3f} to {stamps.max():.3f} s)"
         )
-    robot = tf.se2_interpolate(ot, op, stamps[keep]) if len(ot) > 1 else np.repeat(op, keep.sum(), axis=0)
-    poses = tf.se2_compose(robot, np.broadcast_to(_mount(path, params, kind), robot.shape))
+    robot = se2.interpolate(ot, op, stamps[keep]) if len(ot) > 1 else np.repeat(op, keep.sum(), axis=0)
+    poses = se2.compose(robot, np.broadcast_to(_mount(path, params, kind), robot.shape))
     return stamps[keep], poses, keep
 
 

@@ -43,9 +43,9 @@ class LabelsFile(NamedTuple):
 
 def _check_labels(labels: np.ndarray, name: str) -> None:
     if labels.dtype != np.int8 or labels.ndim != 2:
-        raise ValueError(f"{name} must be int8 (n_scans, n_beams), got {labels.dtype} {labels.shape}")
+        raise InputError(f"{name} must be int8 (n_scans, n_beams), got {labels.dtype} {labels.shape}")
     if not np.isin(labels, (STATIC, DYNAMIC, NO_RETURN)).all():
-        raise ValueError(f"{name} must be 0, 1 or -1")
+        raise InputError(f"{name} must be 0, 1 or -1")
 
 
 def write_labels(path: str | Path, labels: np.ndarray, stamps: np.ndarray, params_json: str,
@@ -60,20 +60,20 @@ def write_labels(path: str | Path, labels: np.ndarray, stamps: np.ndarray, param
         map_labels = np.asarray(map_labels)
         _check_labels(map_labels, "map_labels")
         if map_labels.shape != labels.shape:
-            raise ValueError(f"map_labels {map_labels.shape} and labels {labels.shape} must have one shape")
+            raise InputError(f"map_labels {map_labels.shape} and labels {labels.shape} must have one shape")
         extra["map_labels"] = map_labels
     if poses is not None:
         poses = np.asarray(poses, np.float64)
         if poses.shape != (labels.shape[0], 3) or not np.isfinite(poses).all():
-            raise ValueError(f"poses must be finite (n_scans, 3) = ({labels.shape[0]}, 3), got {poses.shape}")
+            raise InputError(f"poses must be finite (n_scans, 3) = ({labels.shape[0]}, 3), got {poses.shape}")
         extra["poses"] = poses
     if point_labels is not None:
         if len(point_labels) != labels.shape[0]:
-            raise ValueError(f"point_labels has {len(point_labels)} scans, labels {labels.shape[0]}")
+            raise InputError(f"point_labels has {len(point_labels)} scans, labels {labels.shape[0]}")
         values = np.concatenate([np.asarray(p, np.int8).ravel() for p in point_labels]) if point_labels else \
             np.zeros(0, np.int8)
         if not np.isin(values, (STATIC, DYNAMIC, NO_RETURN)).all():
-            raise ValueError("point_labels must be 0, 1 or -1")
+            raise InputError("point_labels must be 0, 1 or -1")
         extra["point_labels"] = values
         extra["point_offsets"] = np.concatenate([[0], np.cumsum([np.size(p) for p in point_labels])]).astype(np.int64)
     with atomic_path(path, suffix=".npz") as tmp:

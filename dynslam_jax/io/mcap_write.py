@@ -111,7 +111,7 @@ def write_mcap_log(
         raise InputError(f"{log.source}: beam angles are not evenly spaced; a LaserScan cannot hold them")
     for lab in (labels, map_labels):
         if lab is not None and lab.shape != log.ranges_m.shape:
-            raise ValueError(f"labels have shape {lab.shape}, the log {log.ranges_m.shape}")
+            raise InputError(f"labels have shape {lab.shape}, the log {log.ranges_m.shape}")
     ns = stamps_ns(log.stamps, log.source)
     ranges = np.where(log.valid, log.ranges_m, np.float32(np.inf)).astype(np.float32)
     quats = tf.yaw_to_quat(log.laser_poses[:, 2])

@@ -36,6 +36,7 @@ from typing import Any, Iterator, Protocol
 
 import numpy as np
 
+from .. import se2
 from .. import transforms as tf
 from ..errors import LogFormatError
 from ..log import CloudLog, LaserLog
@@ -288,7 +289,7 @@ class _Odometry:
         for e in reversed(edges):  # from the odometry frame down to the sensor
             t, tr, q = e.arrays()
             samples = tf.se3_to_se2(tf.se3_from(tr, q))
-            pose = tf.se2_compose(pose, tf.se2_interpolate(t, samples, times))
+            pose = se2.compose(pose, se2.interpolate(t, samples, times))
         return pose
 
     def poses_se3(self, edges: list[_Edge], times: np.ndarray) -> np.ndarray:

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import LogFormatError
+from ..errors import InputError, LogFormatError
 from .atomic import atomic_path
 
 __all__ = ["write_tum", "read_tum"]
@@ -21,7 +21,7 @@ def write_tum(path: str | Path, stamps: np.ndarray, poses: np.ndarray) -> None:
     """Write (N,) stamps and (N, 3) poses (x_m, y_m, theta_rad) as a TUM file, atomically."""
     stamps, poses = np.asarray(stamps, np.float64), np.asarray(poses, np.float64)
     if poses.ndim != 2 or poses.shape[1] != 3 or stamps.shape != poses.shape[:1]:
-        raise ValueError(f"expected stamps (N,) and poses (N, 3), got {stamps.shape} and {poses.shape}")
+        raise InputError(f"expected stamps (N,) and poses (N, 3), got {stamps.shape} and {poses.shape}")
     half = 0.5 * poses[:, 2]
     zeros = np.zeros(len(poses))
     table = np.stack([stamps, poses[:, 0], poses[:, 1], zeros, zeros, zeros, np.sin(half), np.cos(half)], axis=1)

@@ -10,6 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 from scipy.spatial import cKDTree
+from ..errors import ConfigError
 
 __all__ = ["IcpResult", "scan_normals", "icp_2d", "METRICS"]
 
@@ -91,9 +92,9 @@ def icp_2d(
       :class:`IcpResult`; with fewer than 3 pairs the pose stays at ``init``.
     """
     if metric not in METRICS:
-        raise ValueError(f"metric {metric!r}: expected one of {METRICS}")
+        raise ConfigError(f"metric {metric!r}: expected one of {METRICS}")
     if metric == "point-to-line" and target_normals is None:
-        raise ValueError("point-to-line ICP needs target_normals")
+        raise ConfigError("point-to-line ICP needs target_normals")
     src = np.asarray(source, np.float64)
     pose = np.array(init, np.float64)
     if len(src) == 0 or len(target) == 0:

@@ -29,7 +29,7 @@ def registration_mask(log: LaserLog, labels: np.ndarray | None, filtered: bool) 
     if not filtered:
         return log.valid.copy()
     if labels is None:
-        raise ValueError("filtered mapping needs labels")
+        raise InputError("filtered mapping needs labels")
     labels = np.asarray(labels)
     if labels.shape != (log.n_scans, log.n_beams):
         raise InputError(

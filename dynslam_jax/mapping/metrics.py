@@ -17,7 +17,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import se2
+from .. import se2
+from ..errors import InputError
 
 __all__ = ["associate", "align_rigid_2d", "error_stats", "TrajectoryErrors", "trajectory_errors"]
 
@@ -104,7 +105,7 @@ def trajectory_errors(
     """
     it, ie = associate(truth_stamps, est_stamps, max_diff_s)
     if len(it) < 2:
-        raise ValueError(f"only {len(it)} poses have matching time stamps (within {max_diff_s} s); need 2")
+        raise InputError(f"only {len(it)} poses have matching time stamps (within {max_diff_s} s); need 2")
     T, P = np.asarray(truth_poses, np.float64)[it], np.asarray(est_poses, np.float64)[ie]
     align = align_rigid_2d(P[:, :2], T[:, :2])
     aligned = se2.compose(align, P)

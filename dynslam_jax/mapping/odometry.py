@@ -16,8 +16,9 @@ from scipy.spatial import cKDTree
 
 from ..config import Params
 from ..log import LaserLog
-from . import se2
+from .. import se2
 from .icp import icp_2d, scan_normals
+from ..errors import InputError
 
 __all__ = ["OdometryResult", "IcpTracker", "scan_points", "numpy_icp_odometry", "kiss_icp_odometry", "BACKENDS"]
 
@@ -46,7 +47,7 @@ def scan_points(log: LaserLog, use: np.ndarray, max_range_m: float) -> np.ndarra
 def _check_use(log: LaserLog, use: np.ndarray) -> np.ndarray:
     use = np.asarray(use, bool)
     if use.shape != (log.n_scans, log.n_beams):
-        raise ValueError(f"use has shape {use.shape}, the log ({log.n_scans}, {log.n_beams})")
+        raise InputError(f"use has shape {use.shape}, the log ({log.n_scans}, {log.n_beams})")
     return use
 
 

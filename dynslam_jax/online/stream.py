@@ -46,7 +46,7 @@ from ..config import Params
 from ..core.windows import WindowBatch, path_length, relative_poses, window_back
 from ..errors import InputError
 from ..log import LaserLog
-from .. import classifier, pipeline, poses
+from .. import classifier, pipeline, poses, se2
 
 __all__ = ["Stream", "LabelledScan", "stream_log"]
 
@@ -321,7 +321,7 @@ class Stream:
         ok = (np.all(np.isfinite(aligned), axis=1) & (np.hypot(corr[:, 0], corr[:, 1]) <= poses.MAX_CORRECTION_M)
               & (np.abs(corr[:, 2]) <= poses.MAX_CORRECTION_RAD))
         inc = np.where(ok[:, None], aligned, odo)[0]
-        return poses.compose(prev_final, inc)
+        return se2.compose(prev_final, inc, wrap=False)
 
     def _align(self, prev: _Prepared, scan: _Prepared) -> tuple[np.ndarray, np.ndarray]:
         """(1, 3) aligned and odometry increments of ``scan`` in ``prev``'s frame: the batch's

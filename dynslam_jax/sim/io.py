@@ -12,13 +12,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io.atomic import all_or_nothing, atomic_path
+from ..io.atomic import all_or_nothing
 from ..io.labels import write_labels
 from ..io.text import beam_angles, write_text_log
+from ..io.tum import write_tum
 from ..log import LaserLog
 from .demo import Scene
 
-__all__ = ["write_scene", "write_ring_scene", "write_tum", "scene_paths", "log_suffix"]
+__all__ = ["write_scene", "write_ring_scene", "scene_paths", "log_suffix"]
 
 
 def log_suffix(log: LaserLog) -> str:
@@ -30,16 +31,6 @@ def scene_paths(directory: str | Path, stem: str, log_ext: str = ".log") -> dict
     """Where :func:`write_scene` puts the log, the truth labels and the TUM poses."""
     d = Path(directory)
     return {"log": d / f"{stem}{log_ext}", "truth": d / f"{stem}.truth.npz", "poses": d / f"{stem}.tum"}
-
-
-def write_tum(path: str | Path, stamps: np.ndarray, poses: np.ndarray) -> None:
-    """Write planar poses (N, 3) x_m y_m theta_rad as TUM lines ``t x y z qx qy qz qw``."""
-    half = 0.5 * poses[:, 2]
-    with atomic_path(path, suffix=".tum") as tmp:
-        with open(tmp, "w") as fh:
-            fh.write("# timestamp x y z qx qy qz qw (true laser poses, metres)\n")
-            for t, (x, y, _), qz, qw in zip(stamps, poses, np.sin(half), np.cos(half)):
-                fh.write(f"{t:.6f} {x:.6f} {y:.6f} 0.000000 0.000000 0.000000 {qz:.9f} {qw:.9f}\n")
 
 
 def write_scene(scene: Scene, directory: str | Path, stem: str, description: dict) -> dict[str, Path]:

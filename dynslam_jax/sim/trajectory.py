@@ -15,6 +15,7 @@ import math
 from typing import Callable
 
 import numpy as np
+from ..errors import ConfigError
 
 __all__ = ["Trajectory", "drive"]
 
@@ -146,7 +147,7 @@ def drive(
     keep = np.r_[True, np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9]
     pts, in_place, rates = pts[keep], np.asarray(in_place, bool)[keep], np.asarray(turn_rates_rad_s, float)[keep]
     if len(pts) < 2:
-        raise ValueError("drive: expected at least two distinct waypoints")
+        raise ConfigError("drive: expected at least two distinct waypoints")
     legs = np.diff(pts, axis=0)
     length = np.linalg.norm(legs, axis=1)
     head = np.arctan2(legs[:, 1], legs[:, 0])

@@ -100,7 +100,7 @@ class Mover:
             return travelled(t, self.speed_mps, self.walk_s, self.stop_s, self.phase_s)
         ts, ms = np.asarray(self.schedule_s, np.float64), np.asarray(self.schedule_m, np.float64)
         if ts.shape != ms.shape or len(ts) < 2 or np.any(np.diff(ts) <= 0):
-            raise ValueError("Mover schedule: expected increasing times and one arc length per time")
+            raise ConfigError("Mover schedule: expected increasing times and one arc length per time")
         s = np.interp(t, ts, ms) - np.interp(0.0, ts, ms)
         seg = np.clip(np.searchsorted(ts, t, side="right") - 1, 0, len(ts) - 2)
         rate = np.diff(ms) / np.diff(ts)
@@ -282,7 +282,7 @@ def odometry(true_poses: np.ndarray, noise: OdometryNoise, rng: np.random.Genera
     read[:, 2] = inc[:, 2] + noise.rot_bias_rad_per_m * ds + rot_sd * z[:, 2]
     if noise.turn_faults:
         if times is None or len(times) != len(true_poses):
-            raise ValueError("odometry: turn-rate terms need the times (N,) of the poses")
+            raise ConfigError("odometry: turn-rate terms need the times (N,) of the poses")
         turn = np.abs(inc[:, 2])
         rate = turn / np.maximum(np.diff(times), 1e-9) / OMEGA_REF_RAD_S
         z2 = rng.standard_normal((len(inc), 2))
@@ -319,7 +319,7 @@ def _mover_states(movers: list[Mover], t: np.ndarray):
             car_heading.append(heading)
             car_half.append(m.half_size_m)
         else:
-            raise ValueError(f"mover kind {m.kind!r}: expected 'person' or 'car'")
+            raise ConfigError(f"mover kind {m.kind!r}: expected 'person' or 'car'")
     n = len(t)
     legs = np.stack(legs, axis=1) if legs else np.zeros((n, 0, 2))
     car_owner = [i for i, m in enumerate(movers) if m.kind == "car"]
@@ -579,7 +579,7 @@ def _pose_function(robot_path, robot_speed_mps, robot_start_m: float, robot_loop
     if isinstance(robot_path, Trajectory):
         return robot_path.at
     if robot_speed_mps is None:
-        raise ValueError("simulate: a polyline robot_path needs robot_speed_mps")
+        raise ConfigError("simulate: a polyline robot_path needs robot_speed_mps")
 
     def at(times: np.ndarray) -> np.ndarray:
         xy, heading = follow_path(robot_path, robot_start_m + robot_speed_mps * times, loop=robot_loop)

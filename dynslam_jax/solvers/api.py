@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..core.energy import couplings
-from ..errors import ConfigError
+from ..errors import ConfigError, InputError
 from . import icm as _icm  # noqa: F401, I001  (registers icm, icm_random)
 from . import parallel as _parallel  # noqa: F401
 from . import mean_field as _mean_field  # noqa: F401
@@ -51,7 +51,7 @@ def solve_couplings(
     has_d = d is not None
     if d is None:
         if solver.needs_d:
-            raise ValueError(f"method {method!r} needs the displacements d")
+            raise InputError(f"method {method!r} needs the displacements d")
         d = jnp.zeros((1,) + sizes.shape, sizes.dtype)
     field = jnp.zeros(sizes.shape, J.dtype) if h is None else jnp.where(mask, h, 0.0).astype(J.dtype)
     aux = Aux(d=d, sizes=sizes, field=field, has_d=has_d)
@@ -124,7 +124,7 @@ def solve(
     P = jnp.asarray(P, jnp.float32)
     s = jnp.asarray(s, jnp.float32)
     if P.ndim < 2 or P.shape[-1] != P.shape[-2] or s.shape != P.shape[:-1]:
-        raise ValueError(f"expected P (..., n, n) and s (..., n); got P {P.shape}, s {s.shape}")
+        raise InputError(f"expected P (..., n, n) and s (..., n); got P {P.shape}, s {s.shape}")
     solver = REGISTRY[method]
     n = P.shape[-1]
     if solver.max_n is not None and n > solver.max_n:
@@ -132,7 +132,7 @@ def solve(
     mask = jnp.ones(s.shape, bool) if mask is None else jnp.asarray(mask, bool)
     x0 = jnp.zeros(s.shape, jnp.int8) if init is None else jnp.asarray(init, jnp.int8)
     if mask.shape != s.shape or x0.shape != s.shape:
-        raise ValueError(f"mask {mask.shape} and init {x0.shape} must have the shape of s {s.shape}")
+        raise InputError(f"mask {mask.shape} and init {x0.shape} must have the shape of s {s.shape}")
     batch = s.shape[:-1]
     has_d = d is not None
     if d is None:
@@ -141,15 +141,15 @@ def solve(
         d = jnp.zeros(batch + (1, n), jnp.float32)
     d = jnp.asarray(d, jnp.float32)
     if d.ndim != s.ndim + 1 or d.shape[:-2] != batch or d.shape[-1] != n:
-        raise ValueError(f"expected d (..., t, n) with s {s.shape}; got d {d.shape}")
+        raise InputError(f"expected d (..., t, n) with s {s.shape}; got d {d.shape}")
     has_h = field is not None
     h = jnp.zeros(s.shape, jnp.float32) if field is None else jnp.asarray(field, jnp.float32)
     if h.shape != s.shape:
-        raise ValueError(f"field {h.shape} must have the shape of s {s.shape}")
+        raise InputError(f"field {h.shape} must have the shape of s {s.shape}")
     has_extra = extra_couplings is not None
     extra = jnp.zeros((1,) * P.ndim, jnp.float32) if extra_couplings is None else jnp.asarray(extra_couplings, jnp.float32)
     if has_extra and extra.shape != P.shape:
-        raise ValueError(f"extra_couplings {extra.shape} must have the shape of P {P.shape}")
+        raise InputError(f"extra_couplings {extra.shape} must have the shape of P {P.shape}")
     if not has_extra:
         extra = jnp.zeros(P.shape, jnp.float32)
     root = jax.random.PRNGKey(seed)

@@ -34,6 +34,7 @@ __all__ = [
 ]
 
 from .methods import CONVERGED, INFEASIBLE, MAX_ITER, METHODS  # noqa: F401  (re-exported)
+from ..errors import ConfigError
 
 
 class SolveResult(NamedTuple):
@@ -68,7 +69,7 @@ REGISTRY: dict[str, Solver] = {}
 def register(name: str, fn: Callable) -> None:
     """Attach the code ``fn`` to the method ``name`` declared in :data:`~.methods.METHODS`."""
     if name not in METHODS:
-        raise ValueError(f"method {name!r} is not declared in dynslam_jax.solvers.methods.METHODS")
+        raise ConfigError(f"method {name!r} is not declared in dynslam_jax.solvers.methods.METHODS")
     m = METHODS[name]
     REGISTRY[name] = Solver(name, fn, m.max_n, m.default_max_iter, m.doc, m.kind, m.needs_d)
 

@@ -11,6 +11,7 @@ import jax
 import jax.numpy as jnp
 
 from .base import CONVERGED, MAX_ITER, register
+from ..errors import InputError
 
 __all__ = ["kmeans", "threshold"]
 
@@ -18,7 +19,7 @@ __all__ = ["kmeans", "threshold"]
 def kmeans(J, mask, x0, key, max_iter, aux=None, nonempty: bool = False):
     del J, x0, key, nonempty  # solve() makes the result non-trivial when asked
     if aux is None:
-        raise ValueError("k-means needs the displacements d (t, n) in aux")
+        raise InputError("k-means needs the displacements d (t, n) in aux")
     f = aux.d.T  # (n, t) features
     mean = jnp.mean(f, axis=1)
     lo = jnp.argmin(jnp.where(mask, mean, jnp.inf))

@@ -8,6 +8,7 @@ import jax.numpy as jnp
 from ..core.energy import energy
 from .base import CONVERGED, register
 from .methods import MAX_EXACT_N
+from ..errors import ConfigError
 
 __all__ = ["exact", "MAX_EXACT_N"]
 
@@ -26,7 +27,7 @@ def exact(J, mask, x0, key, max_iter, aux=None, nonempty: bool = False):
     del x0, key, max_iter
     n = J.shape[0]
     if n > MAX_EXACT_N:
-        raise ValueError(f"exact search takes at most {MAX_EXACT_N} variables, got {n}")
+        raise ConfigError(f"exact search takes at most {MAX_EXACT_N} variables, got {n}")
     field = None if aux is None else jnp.where(mask, aux.field, 0.0)
     total = 1 << n
     block = min(_BLOCK, total)

@@ -163,3 +163,19 @@ def polish(J, mask, x, max_sweeps: int, nonempty: bool, field=None):
 
 register("icm", icm_sequential)
 register("icm_random", icm_random)
+
+
+def rounded_then_polished(continuous, cut: float):
+    """A solver (the registry's signature) from a continuous minimiser ``continuous(J, mask, x0,
+    steps, field)`` of ``max_iter`` steps: its result rounded (above ``cut``: dynamic), then the
+    flip polish. Iterations: the steps plus the polish's sweeps."""
+
+    def solver(J, mask, x0, key, max_iter, aux=None, nonempty: bool = False):
+        del key
+        field = None if aux is None else aux.field
+        steps = max(int(max_iter), 1)
+        x = (mask & (continuous(J, mask, x0, steps, field) > cut)).astype(jnp.int8)
+        x, sweeps, status = polish(J, mask, x, POLISH_SWEEPS, nonempty, field)
+        return x, jnp.int32(steps) + sweeps, status
+
+    return solver

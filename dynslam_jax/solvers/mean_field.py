@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 
 from .base import register
-from .icm import POLISH_SWEEPS, polish
+from .icm import rounded_then_polished
 
 __all__ = ["mean_field", "anneal", "BETA_START", "BETA_END", "DAMPING"]
 
@@ -47,14 +47,6 @@ def anneal(J, mask, x0, steps: int, field=None):
     return jax.lax.fori_loop(0, steps, body, q)
 
 
-def mean_field(J, mask, x0, key, max_iter, aux=None, nonempty: bool = False):
-    del key
-    field = None if aux is None else aux.field
-    steps = max(int(max_iter), 1)
-    q = anneal(J, mask, x0, steps, field)
-    x = (mask & (q > 0.5)).astype(jnp.int8)
-    x, sweeps, status = polish(J, mask, x, POLISH_SWEEPS, nonempty, field)
-    return x, jnp.int32(steps) + sweeps, status
-
+mean_field = rounded_then_polished(anneal, 0.5)
 
 register("mean_field", mean_field)

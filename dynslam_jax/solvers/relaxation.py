@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import optax
 
 from .base import register
-from .icm import POLISH_SWEEPS, polish
+from .icm import rounded_then_polished
 
 __all__ = ["annealed_relaxation", "relax", "T_START", "T_END", "LEARNING_RATE"]
 
@@ -63,14 +63,6 @@ def relax(J, mask, x0, steps: int, field=None):
     return z
 
 
-def annealed_relaxation(J, mask, x0, key, max_iter, aux=None, nonempty: bool = False):
-    del key
-    field = None if aux is None else aux.field
-    steps = max(int(max_iter), 1)
-    z = relax(J, mask, x0, steps, field)
-    x = (mask & (z > 0.0)).astype(jnp.int8)
-    x, sweeps, status = polish(J, mask, x, POLISH_SWEEPS, nonempty, field)
-    return x, jnp.int32(steps) + sweeps, status
-
+annealed_relaxation = rounded_then_polished(relax, 0.0)
 
 register("relaxation", annealed_relaxation)
