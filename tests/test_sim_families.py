@@ -15,9 +15,9 @@ from dynslam_jax.sim import (
     Mover, OdometryNoise, Sensor, World, drive, log_suffix, make_scene, sensor_angles, simulate,
     write_scene,
 )
-from dynslam_jax.sim.building import (
-    RouteKnobs, point_box_distance, point_segment_distance, random_building, random_hall, robot_route, walkers,
-)
+from dynslam_jax.sim.building import point_box_distance, point_segment_distance, random_building
+from dynslam_jax.sim.hall import random_hall
+from dynslam_jax.sim.visits import RouteKnobs, robot_route, walkers
 from dynslam_jax.sim.raycast import cast_boxes, cast_circles, cast_segments
 from dynslam_jax.sim.scenes import FURNISHED_LAYOUT, ROOMS_LAYOUT, TURNING_LAYOUT, _drawn_sensor, _stream
 from dynslam_jax.sim.world import LEG_RADIUS_M, _cast_walls, _mover_states

@@ -1,6 +1,6 @@
 """Labelled synthetic scenes: scene families (:data:`SCENES`, :func:`make_scene`), the
 simulator they share (:func:`simulate`), robot trajectories (:func:`drive`), random buildings
-(:mod:`.building`), the ray caster, the demo scene, and the labelled 3D ring-lidar simulator
+(:mod:`.building`; routes, people and changes between visits: :mod:`.visits`; halls: :mod:`.hall`), the ray caster, the demo scene, and the labelled 3D ring-lidar simulator
 (:func:`ring_scene`, :data:`FAMILIES_3D`)."""
 
 from .demo import Scene, demo_scene

@@ -22,8 +22,9 @@ from typing import Callable, NamedTuple
 import numpy as np
 
 from ..errors import ConfigError
-from .building import (Layout, RouteKnobs, random_building, random_hall, rearrange, robot_route, route_view, standers,
-                       walkers)
+from .building import Layout, random_building
+from .hall import random_hall
+from .visits import RouteKnobs, rearrange, robot_route, route_view, standers, walkers
 from .demo import Scene
 from .raycast import box_segments
 from .trajectory import drive
