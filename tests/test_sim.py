@@ -9,7 +9,8 @@ from dynslam_jax.errors import ConfigError
 from dynslam_jax.io import read_labels, read_log
 from dynslam_jax.sim import SCENES, OdometryNoise, Sensor, World, demo_scene, make_scene, odometry, simulate, write_scene
 from dynslam_jax.sim.raycast import box_segments, cast_boxes, cast_circles, cast_segments
-from dynslam_jax.sim.world import LEG_RADIUS_M, _mover_states, increments
+from dynslam_jax.sim.kinematics import increments
+from dynslam_jax.sim.world import LEG_RADIUS_M, _mover_states
 
 QUIET = OdometryNoise(0.0, 0.0, 0.0, 0.0, 0.0)
 

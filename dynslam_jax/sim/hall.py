@@ -9,7 +9,8 @@ import numpy as np
 from .building import CLEAR_M, PERSON_REACH_M, clearance, point_box_distance, sample_polyline
 from .trajectory import drive
 from .visits import RouteKnobs
-from .world import Mover, follow_path, travelled
+from .kinematics import follow_path, travelled
+from .world import Mover
 
 __all__ = ["random_hall"]
 

@@ -12,7 +12,8 @@ import numpy as np
 from .trajectory import Trajectory, drive
 from .building import (CLEAR_M, PERSON_REACH_M, Building, Layout, box_corners, clearance, furnish, path_nodes,
                        point_box_distance, room_centre, sample_polyline, shortest_paths)
-from .world import Mover, along, follow_path, travelled
+from .kinematics import along, follow_path, travelled
+from .world import Mover
 
 __all__ = ["RouteKnobs", "robot_route", "walkers", "Changes", "View", "route_view", "in_view", "seen_before_and_after",
            "rearrange", "standers"]
