@@ -1,5 +1,6 @@
 """Kinematics of the simulator: following polylines (with stops), and wheel odometry with drift,
-turn-rate errors and timing faults (:class:`OdometryNoise`, :func:`odometry`)."""
+turn-rate errors and timing faults (:class:`OdometryNoise`, :func:`odometry`); the 3D
+simulator's drifting odometry (:func:`drift_odometry`)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import numpy as np
 from ..errors import ConfigError
 
 __all__ = ["OdometryNoise", "follow_path", "along", "travelled", "increments", "odometry", "FINE_DT_S", "LOOKAHEAD_M",
-           "OMEGA_REF_RAD_S"]
+           "OMEGA_REF_RAD_S", "drift_odometry", "rot_z", "pose_matrix"]
 
 LOOKAHEAD_M = 0.3  # headings point at the path this far ahead (smooth turns at corners)
 FINE_DT_S = 0.01  # time step of the true trajectory the odometry is integrated on (timing faults)
@@ -172,3 +173,35 @@ def odometry(true_poses: np.ndarray, noise: OdometryNoise, rng: np.random.Genera
     for k in range(len(inc)):
         out[k + 1] = _compose(out[k], read[k])
     return out
+
+
+# ------------------------------------------------------------------------------ 3D poses
+
+
+def rot_z(yaw: float) -> np.ndarray:
+    """(3, 3) rotation by ``yaw`` radians about z."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def drift_odometry(poses: np.ndarray, *, scale_error: float = 0.02, yaw_drift_rad_per_m: float = 0.01) -> np.ndarray:
+    """(n, 4, 4) odometry: the true relative motions of ``poses`` (n, 4, 4) integrated with
+    their horizontal translation (sensor frame x, y) scaled by ``1 + scale_error`` and a yaw
+    error of ``yaw_drift_rad_per_m`` per metre travelled (about the sensor's z, after the
+    step); z, roll and pitch of each step are true. The first pose is kept."""
+    poses = np.asarray(poses, np.float64)
+    odom = poses.copy()
+    for k in range(1, len(poses)):
+        rel = np.linalg.solve(poses[k - 1], poses[k])
+        step = float(np.linalg.norm(rel[:3, 3]))
+        rel[:2, 3] *= 1.0 + scale_error
+        rel[:3, :3] = rot_z(yaw_drift_rad_per_m * step) @ rel[:3, :3]
+        odom[k] = odom[k - 1] @ rel
+    return odom
+
+
+def pose_matrix(x: float, y: float, z: float, yaw: float) -> np.ndarray:
+    """(4, 4) pose at (x, y, z) metres turned by ``yaw`` radians about z."""
+    p = np.eye(4)
+    p[:3, :3], p[:3, 3] = rot_z(yaw), (x, y, z)
+    return p
