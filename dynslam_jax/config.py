@@ -24,8 +24,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from .config_checks import check, inert
 from .errors import ConfigError
-from .solvers.methods import BASELINES, METHODS, SOLVERS
 
 __all__ = ["Params", "NumericParams", "NUMERIC_UNITS", "DEFAULT_PARAMS"]
 
@@ -420,140 +420,14 @@ class Params:
     )
 
     def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            choices = f.metadata.get("choices")
-            value = getattr(self, f.name)
-            if choices and value not in choices:
-                raise ConfigError(f"parameter {f.name}={value!r}: expected one of {choices}")
-        checks = {
-            "window": self.window >= 1,
-            "max_sweeps": self.max_sweeps >= 1,
-            "chunk_windows": self.chunk_windows >= 1,
-            "chunk_memory_mb": self.chunk_memory_mb >= 1,
-            "devices": self.devices >= 0,
-            "cloud_players": self.cloud_players >= 1,
-            "cloud_match_factor": self.cloud_match_factor >= 1,
-            "icp_voxel_m": np.isfinite(self.icp_voxel_m) and self.icp_voxel_m >= 0,
-            "gate_radius_m": np.isfinite(self.gate_radius_m) and self.gate_radius_m > 0,
-            "delta0_m": np.isfinite(self.delta0_m) and self.delta0_m > 0,
-            "delta_per_m": np.isfinite(self.delta_per_m) and self.delta_per_m >= 0,
-            "sigma_min": np.isfinite(self.sigma_min) and self.sigma_min > 0,
-            "search_beams": self.search_beams >= 0,
-            "edge_per_range": np.isfinite(self.edge_per_range) and self.edge_per_range >= 0,
-            "min_observed": np.isfinite(self.min_observed) and self.min_observed >= 1,
-            "align_iterations": self.align_iterations >= 0,
-            "edge_max_m": np.isfinite(self.edge_max_m) and self.edge_max_m > 0,
-            "occlusion_margin_m": np.isfinite(self.occlusion_margin_m) and self.occlusion_margin_m >= 0,
-            "align_kernel_m": np.isfinite(self.align_kernel_m) and self.align_kernel_m > 0,
-            "delta_per_range": np.isfinite(self.delta_per_range) and self.delta_per_range >= 0,
-            "delta_per_turn": np.isfinite(self.delta_per_turn) and self.delta_per_turn >= 0,
-            "propensity_cap": bool(self.propensity_cap > 0),
-            "laser_time_offset_s": bool(np.isfinite(self.laser_time_offset_s)),
-            "pose_iterations": self.pose_iterations >= 1,
-            "pose_kernel_m": np.isfinite(self.pose_kernel_m) and self.pose_kernel_m > 0,
-            "init_threshold": bool(np.isfinite(self.init_threshold)),
-            "mf_temperature": np.isfinite(self.mf_temperature) and self.mf_temperature > 0,
-            "pair_weight": np.isfinite(self.pair_weight) and self.pair_weight >= 0,
-            "field_weight": np.isfinite(self.field_weight) and self.field_weight >= 0,
-            "field_cap": np.isfinite(self.field_cap) and self.field_cap > 0,
-            "smooth_weight": np.isfinite(self.smooth_weight) and self.smooth_weight >= 0,
-            "smooth_radius_m": np.isfinite(self.smooth_radius_m) and self.smooth_radius_m >= 0,
-            "smooth_per_range": np.isfinite(self.smooth_per_range) and self.smooth_per_range >= 0,
-            "smooth_span": self.smooth_span >= 1,
-            "smooth_contrast": bool(self.smooth_contrast > 0),
-            "mf_prior": np.isfinite(self.mf_prior) and self.mf_prior >= 0,
-            "max_range_m": self.max_range_m > self.min_range_m >= 0,
-            "icp_max_iterations": self.icp_max_iterations >= 1,
-            "icp_max_correspondence_m": np.isfinite(self.icp_max_correspondence_m) and self.icp_max_correspondence_m > 0,
-            "icp_kernel_m": np.isfinite(self.icp_kernel_m) and self.icp_kernel_m > 0,
-            "icp_local_map_scans": self.icp_local_map_scans >= 1,
-            "icp_keyframe_m": np.isfinite(self.icp_keyframe_m) and self.icp_keyframe_m >= 0,
-            "icp_keyframe_rad": np.isfinite(self.icp_keyframe_rad) and self.icp_keyframe_rad >= 0,
-            "kiss_voxel_size_m": np.isfinite(self.kiss_voxel_size_m) and self.kiss_voxel_size_m > 0,
-            "map_max_range_m": np.isfinite(self.map_max_range_m) and self.map_max_range_m > 0,
-            "grid_resolution_m": np.isfinite(self.grid_resolution_m) and self.grid_resolution_m > 0,
-            "grid_hit_log_odds": np.isfinite(self.grid_hit_log_odds) and self.grid_hit_log_odds > 0,
-            "grid_miss_log_odds": np.isfinite(self.grid_miss_log_odds) and self.grid_miss_log_odds > 0,
-            "grid_max_cells": self.grid_max_cells >= 1,
-            "map_companions": self.map_companions >= 1,
-            "map_keyframe_m": np.isfinite(self.map_keyframe_m) and self.map_keyframe_m > 0,
-            "map_keyframe_rad": np.isfinite(self.map_keyframe_rad) and self.map_keyframe_rad > 0,
-            "map_keyframe_s": self.map_keyframe_s > 0,
-            "map_loop_m": np.isfinite(self.map_loop_m) and self.map_loop_m >= 0,
-            "map_loop_edges": self.map_loop_edges >= 0,
-            "map_reach_m": np.isfinite(self.map_reach_m) and self.map_reach_m > 0,
-            "map_delta0_m": np.isfinite(self.map_delta0_m) and self.map_delta0_m > 0,
-            "map_delta_per_range": np.isfinite(self.map_delta_per_range) and self.map_delta_per_range >= 0,
-            "map_delta_per_turn": np.isfinite(self.map_delta_per_turn) and self.map_delta_per_turn >= 0,
-            "map_through": np.isfinite(self.map_through) and self.map_through > 0,
-            "map_hit_weight": np.isfinite(self.map_hit_weight) and self.map_hit_weight >= 0,
-            "map_min_incidence_rad": np.isfinite(self.map_min_incidence_rad) and 0 <= self.map_min_incidence_rad < 1.5,
-            "map_threshold": bool(np.isfinite(self.map_threshold)),
-            "map_field_cap": np.isfinite(self.map_field_cap) and self.map_field_cap > 0,
-            "map_smooth_weight": np.isfinite(self.map_smooth_weight) and self.map_smooth_weight >= 0,
-            "map_motion_weight": np.isfinite(self.map_motion_weight) and self.map_motion_weight >= 0,
-        }
-        for name, ok in checks.items():
-            if not ok:
-                raise ConfigError(f"parameter {name}={getattr(self, name)!r} is out of range")
-        if self.solver not in SOLVERS + BASELINES:
-            raise ConfigError(f"parameter solver={self.solver!r}: expected a minimiser, one of {SOLVERS}, "
-                              f"or a baseline, one of {BASELINES}")
-        if self.map_solver and self.map_solver not in SOLVERS + BASELINES:
-            raise ConfigError(f"parameter map_solver={self.map_solver!r}: expected '' (the solver's), a minimiser, "
-                              f"one of {SOLVERS}, or a baseline, one of {BASELINES}")
+        check(self)  # dynslam_jax.config_checks: ranges and choices of every field
 
     # -- what acts -----------------------------------------------------------------------------
     def inert(self) -> dict[str, str]:
         """Classifier parameters that change nothing under this configuration, with the reason
-        (``dynslam params`` shows them; ``sweep`` and ``tune`` refuse to vary them). The
-        mapping and input parameters are not judged here (they act outside ``classify``)."""
-        out: dict[str, str] = {}
-
-        def mark(names, why):
-            for n in names:
-                out.setdefault(n, why)
-
-        solver = self.solver
-        method = METHODS[solver]
-        uses_start = method.uses_start
-        mark(("mf_temperature", "mf_prior"), "read only by the differentiable surrogate of dynslam tune")
-        if not method.counts_sweeps:
-            counting = " and ".join(m.name for m in METHODS.values() if m.counts_sweeps)
-            mark(("max_sweeps",), f"only {counting} count sweeps; solver {solver!r} has its own bound")
-        energy_free = not method.uses_energy
-        if energy_free:
-            mark(("pair_weight", "pair_normalise", "propensity_cap", "field_weight", "field_cap", "smooth_weight",
-                  "smooth_radius_m", "smooth_per_range", "smooth_contrast", "smooth_span", "nonempty"),
-                 f"baseline {solver!r} does not minimise the energy")
-        if not uses_start:
-            mark(("init",), f"solver {solver!r} does not start from the initial labels")
-        if not uses_start and (self.field_weight == 0 or energy_free):
-            mark(("init_threshold",), f"solver {solver!r} does not start from the threshold and the field is off")
-        if self.field_weight == 0:
-            mark(("field_cap",), "field_weight is 0")
-        if self.smooth_weight == 0:
-            mark(("smooth_radius_m", "smooth_per_range", "smooth_contrast", "smooth_span"), "smooth_weight is 0")
-        if self.pair_weight == 0:
-            mark(("pair_normalise", "propensity_cap"), "pair_weight is 0")
-            if self.static_group != "size":
-                mark(("sigma_min",), "pair_weight is 0 and the static group is not chosen by size")
-        if self.association == "nearest":
-            mark(("search_beams", "edge_max_m", "edge_per_range", "occlusion_margin_m", "align_iterations",
-                  "align_kernel_m", "min_observed", "delta_per_range", "delta_per_turn"),
-                 "association is 'nearest' (these tune the projective association)")
-        if self.align_iterations == 0:
-            mark(("align_kernel_m",), "align_iterations is 0")
-        if self.pose_refinement != "scan_to_scan":
-            mark(("pose_iterations", "pose_kernel_m"), "pose_refinement is not 'scan_to_scan'")
-        map_numeric = ("map_delta0_m", "map_delta_per_range", "map_delta_per_turn", "map_through",
-                       "map_min_incidence_rad", "map_hit_weight", "map_threshold", "map_field_cap", "map_smooth_weight",
-                       "map_motion_weight")
-        if not self.map_labels:
-            mark(map_numeric + ("map_solver", "map_companions"), "map_labels is off")
-        elif not METHODS[self.map_solver or solver].uses_energy:
-            mark(("map_smooth_weight",), f"the map energy's solver {self.map_solver or solver!r} does not minimise it")
-        return out
+        (:func:`dynslam_jax.config_checks.inert`; ``dynslam params`` shows them, ``sweep`` and
+        ``tune`` refuse to vary them)."""
+        return inert(self)
 
     # -- views --------------------------------------------------------------------------------
     @classmethod
