@@ -22,14 +22,14 @@ classifier. Writes experiments/results/map_label_misses.md.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 from dynslam_jax import Params, classify_log
-from dynslam_jax.sim import scenes as scene_module
-from dynslam_jax.sim import make_scene
+from dynslam_jax.sim import SCENES, make_scene
 from dynslam_jax.sim.world import cast_scene
 from provenance import provenance  # noqa: E402 (experiments/ is on the path)
 
@@ -40,6 +40,7 @@ GAP = 10  # scans: a scan this close in time to the beam's own does not count (t
 def recorded_scene(family: str, seed: int):
     """make_scene's scene and the world and movers it was simulated with."""
     seen = {}
+    scene_module = sys.modules[SCENES[family].fn.__module__]  # the family's module: its simulate is spied on
     simulate = scene_module.simulate
 
     def spy(world, movers, *args, **kwargs):

@@ -57,7 +57,7 @@ def faces(sc, seed: int) -> tuple[np.ndarray, np.ndarray]:
 
 def _parking_movers(seed: int):
     """The movers of ``parking`` with ``seed`` (the family's own construction, re-run)."""
-    import dynslam_jax.sim.scenes as scenes
+    import dynslam_jax.sim.changing as scenes  # where parking is defined (its simulate is spied on)
 
     captured = {}
     real = scenes.simulate

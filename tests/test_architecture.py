@@ -86,3 +86,10 @@ def test_the_checker_sees_a_cycle_and_a_private_import():
     """The checks above can fail: a made-up graph with a back-arrow is a cycle."""
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
     assert _cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_no_module_over_600_lines():
+    """Modules stay readable: past 600 lines a module is split along a seam (as cli/, sim/visits,
+    io/ros_source were)."""
+    long = {m: n for m, p in _modules().items() if (n := len(p.read_text().splitlines())) > 600}
+    assert not long, long

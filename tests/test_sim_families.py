@@ -19,7 +19,8 @@ from dynslam_jax.sim.building import point_box_distance, point_segment_distance,
 from dynslam_jax.sim.hall import random_hall
 from dynslam_jax.sim.visits import RouteKnobs, robot_route, walkers
 from dynslam_jax.sim.raycast import cast_boxes, cast_circles, cast_segments
-from dynslam_jax.sim.scenes import FURNISHED_LAYOUT, ROOMS_LAYOUT, TURNING_LAYOUT, _drawn_sensor, _stream
+from dynslam_jax.sim.scenes import FURNISHED_LAYOUT, ROOMS_LAYOUT, TURNING_LAYOUT, drawn_sensor as _drawn_sensor
+from dynslam_jax.sim.scenes import seed_stream as _stream
 from dynslam_jax.sim.world import LEG_RADIUS_M, _cast_walls, _mover_states
 
 QUIET = OdometryNoise(0.0, 0.0, 0.0, 0.0, 0.0)

@@ -1,6 +1,6 @@
 """Labelled synthetic scenes: scene families (:data:`SCENES`, :func:`make_scene`), the
 simulator they share (:func:`simulate`), robot trajectories (:func:`drive`), random buildings
-(:mod:`.building`; routes, people and changes between visits: :mod:`.visits`; halls: :mod:`.hall`), the ray caster, the demo scene, and the labelled 3D ring-lidar simulator
+(:mod:`.building`; routes, people and changes between visits: :mod:`.visits`; halls: :mod:`.hall`; the families where the two truths part: :mod:`.changing`), the ray caster, the demo scene, and the labelled 3D ring-lidar simulator
 (:func:`ring_scene`, :data:`FAMILIES_3D`)."""
 
 from .demo import Scene, demo_scene
@@ -9,6 +9,7 @@ from .lidar3d import (FAMILIES_3D, SURFACES, RingWorld, RingScene, RingSensor, b
                       cast_planes, cast_solid_boxes, drift_odometry, ring_scene, ring_sensor, write_ring_scene_mcap)
 from .raycast import cast_boxes, cast_circles, cast_segments
 from .scenes import SCENES, make_scene, scene_params
+from . import changing as _changing  # noqa: F401,E402  (registers revisit, revisit_static, parking after the others)
 from .scene3d import Scene3D, box_scene_3d
 from .trajectory import Trajectory, drive
 from .world import Mover, OdometryNoise, Sensor, World, odometry, sensor_angles, simulate

@@ -8,9 +8,7 @@ import numpy as np
 
 from .building import CLEAR_M, PERSON_REACH_M, clearance, point_box_distance, sample_polyline
 from .trajectory import drive
-from .visits import RouteKnobs
-from .kinematics import follow_path, travelled
-from .world import Mover
+from .visits import RouteKnobs, draw_walker
 
 __all__ = ["random_hall"]
 
@@ -100,17 +98,8 @@ def random_hall(rng: np.random.Generator, knobs: RouteKnobs, duration_s: float, 
                                                                      math.sin(traj.poses[0, 2] + rng.uniform(-1, 1))])
             if clearance(sample_polyline(path), pil, boxes) < PERSON_REACH_M + CLEAR_M:
                 continue
-            speed = speed_mps * rng.uniform(0.75, 1.25)
-            total = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
-            start = rng.uniform(0.0, 1.0) if k == 0 else rng.uniform(0.0, 2 * total)
-            if rng.random() < stop_go_p and k > 0:  # the first one keeps walking
-                walk, stop = rng.uniform(2.0, 6.0), rng.uniform(1.0, 4.0)
-                mover = Mover("person", path, speed, start_m=start, walk_s=walk, stop_s=stop, phase_s=rng.uniform(0, walk + stop))
-            else:
-                mover = Mover("person", path, speed, start_m=start)
-            s, _ = travelled(times, mover.speed_mps, mover.walk_s, mover.stop_s, mover.phase_s)
-            xy, _ = follow_path(mover.path, mover.start_m + s, loop=False)
-            if np.linalg.norm(xy - robot_xy, axis=1).min() >= min_gap_m:
+            mover = draw_walker(rng, path, k, speed_mps, stop_go_p, times, robot_xy, min_gap_m)
+            if mover is not None:
                 people.append(mover)
                 break
     return np.array(segs, float), pil, boxes, traj, people

@@ -15,7 +15,7 @@ from .building import (CLEAR_M, PERSON_REACH_M, Building, Layout, box_corners, c
 from .kinematics import along, follow_path, travelled
 from .world import Mover
 
-__all__ = ["RouteKnobs", "robot_route", "walkers", "Changes", "View", "route_view", "in_view", "seen_before_and_after",
+__all__ = ["RouteKnobs", "robot_route", "walkers", "draw_walker", "Changes", "View", "route_view", "in_view", "seen_before_and_after",
            "rearrange", "standers"]
 
 
@@ -184,21 +184,31 @@ def walkers(b: Building, rng: np.random.Generator, n_people: int, robot: Traject
             path = _person_path(b, rng, pred, dist, places, lane)
             if path is None:
                 continue
-            speed = speed_mps * rng.uniform(0.75, 1.25)
-            total = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
-            start = rng.uniform(0.0, 1.0) if k == 0 else rng.uniform(0.0, 2 * total)
-            if rng.random() < stop_go_p and k > 0:  # the first one keeps walking
-                walk, stop = rng.uniform(2.0, 6.0), rng.uniform(1.0, 4.0)
-                mover = Mover("person", path, speed, start_m=start, walk_s=walk, stop_s=stop,
-                              phase_s=rng.uniform(0.0, walk + stop))
-            else:
-                mover = Mover("person", path, speed, start_m=start)
-            s, _ = travelled(times, mover.speed_mps, mover.walk_s, mover.stop_s, mover.phase_s)
-            xy, _ = follow_path(mover.path, mover.start_m + s, loop=False)
-            if np.linalg.norm(xy - robot_xy, axis=1).min() >= min_gap_m:
+            mover = draw_walker(rng, path, k, speed_mps, stop_go_p, times, robot_xy, min_gap_m)
+            if mover is not None:
                 people.append(mover)
                 break
     return people
+
+
+def draw_walker(rng: np.random.Generator, path: np.ndarray, k: int, speed_mps: float, stop_go_p: float,
+                times: np.ndarray, robot_xy: np.ndarray, min_gap_m: float) -> Mover | None:
+    """Person ``k`` on ``path``: its speed (``speed_mps`` +-25 %), where on the path it starts
+    (the first near the start, the others anywhere on twice its length) and, with probability
+    ``stop_go_p`` (never the first), a walk-and-stand rhythm; None if it ever comes within
+    ``min_gap_m`` of the robot (positions ``robot_xy`` at ``times``)."""
+    speed = speed_mps * rng.uniform(0.75, 1.25)
+    total = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+    start = rng.uniform(0.0, 1.0) if k == 0 else rng.uniform(0.0, 2 * total)
+    if rng.random() < stop_go_p and k > 0:  # the first one keeps walking
+        walk, stop = rng.uniform(2.0, 6.0), rng.uniform(1.0, 4.0)
+        mover = Mover("person", path, speed, start_m=start, walk_s=walk, stop_s=stop,
+                      phase_s=rng.uniform(0.0, walk + stop))
+    else:
+        mover = Mover("person", path, speed, start_m=start)
+    s, _ = travelled(times, mover.speed_mps, mover.walk_s, mover.stop_s, mover.phase_s)
+    xy, _ = follow_path(mover.path, mover.start_m + s, loop=False)
+    return mover if np.linalg.norm(xy - robot_xy, axis=1).min() >= min_gap_m else None
 
 
 # ------------------------------------------------------------------------------ what changes between visits
