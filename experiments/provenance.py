@@ -22,7 +22,10 @@ def provenance() -> str:
     """'Measured at commit abc1234 (with uncommitted changes) on 2026-12-21, Linux x86_64, 2 cores,
     JAX 0.10.2 on cpu.' -- what a reader needs to date a table and to know which machine it is."""
     commit = _git("rev-parse", "--short", "HEAD") or "unknown (not a git checkout)"
-    dirty = " (with uncommitted changes)" if _git("status", "--porcelain", "--untracked-files=no") else ""
+    # the pages and figures experiments write do not make the code "changed"
+    changed = _git("status", "--porcelain", "--untracked-files=no", "--", ".", ":!experiments/results",
+                   ":!experiments/figures")
+    dirty = " (with uncommitted changes)" if changed else ""
     try:
         import jax
 
