@@ -22,14 +22,13 @@ classifier. Writes experiments/results/map_label_misses.md.
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 from dynslam_jax import Params, classify_log
-from dynslam_jax.sim import SCENES, make_scene
+from dynslam_jax.sim import make_scene, recording
 from dynslam_jax.sim.world import cast_scene
 from provenance import provenance  # noqa: E402 (experiments/ is on the path)
 
@@ -39,20 +38,10 @@ GAP = 10  # scans: a scan this close in time to the beam's own does not count (t
 
 def recorded_scene(family: str, seed: int):
     """make_scene's scene and the world and movers it was simulated with."""
-    seen = {}
-    scene_module = sys.modules[SCENES[family].fn.__module__]  # the family's module: its simulate is spied on
-    simulate = scene_module.simulate
-
-    def spy(world, movers, *args, **kwargs):
-        seen["world"], seen["movers"] = world, movers
-        return simulate(world, movers, *args, **kwargs)
-
-    scene_module.simulate = spy
-    try:
+    with recording() as built:
         scene = make_scene(family, seed)
-    finally:
-        scene_module.simulate = simulate
-    return scene, seen["world"], seen["movers"]
+    (world, movers), = built
+    return scene, world, movers
 
 
 def throughs(scene, world, movers, ks: np.ndarray, bs: np.ndarray, params: Params) -> np.ndarray:

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from dynslam_jax import Params, classify_log
-from dynslam_jax.sim import make_scene
+from dynslam_jax.sim import make_scene, recording
 from dynslam_jax.sim.world import _mover_states
 from provenance import provenance  # noqa: E402 (experiments/ is on the path)
 
@@ -56,22 +56,10 @@ def faces(sc, seed: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _parking_movers(seed: int):
-    """The movers of ``parking`` with ``seed`` (the family's own construction, re-run)."""
-    import dynslam_jax.sim.changing as scenes  # where parking is defined (its simulate is spied on)
-
-    captured = {}
-    real = scenes.simulate
-
-    def grab(world, movers, *a, **k):
-        captured["movers"] = movers
-        return real(world, movers, *a, **k)
-
-    scenes.simulate = grab
-    try:
-        scenes.parking(seed)
-    finally:
-        scenes.simulate = real
-    return list(captured["movers"])
+    """The movers of ``parking`` with ``seed`` (the family's own construction, recorded)."""
+    with recording() as built:
+        make_scene("parking", seed)
+    return list(built[0][1])
 
 
 def main(argv=None) -> None:

@@ -187,3 +187,17 @@ def test_circles_accept_a_batch_of_scans():
 def test_demo_scene_still_has_a_walker():
     sc = demo_scene(n_scans=30)
     assert (sc.truth == 1).sum() > 0 and sc.log.n_scans == 30
+
+
+def test_recording_gives_the_world_a_family_built():
+    """`recording()` yields what `simulate` was called with: the true geometry of a generated
+    scene (diagnostics cast rays into it); outside the block nothing is recorded."""
+    from dynslam_jax.sim import World, make_scene, recording
+
+    with recording() as built:
+        scene = make_scene("parking", 1, n_scans=20)
+    make_scene("corridor", 1, n_scans=20)  # after the block: not recorded
+    assert len(built) == 1
+    world, movers = built[0]
+    assert isinstance(world, World) and len(world.segments) > 0
+    assert len(movers) > 0 and scene.map_truth is not None and (scene.map_truth == 1).any()

@@ -12,11 +12,11 @@ from .scenes import SCENES, make_scene, scene_params
 from . import changing as _changing  # noqa: F401,E402  (registers revisit, revisit_static, parking after the others)
 from .scene3d import Scene3D, box_scene_3d
 from .trajectory import Trajectory, drive
-from .world import Mover, OdometryNoise, Sensor, World, odometry, sensor_angles, simulate
+from .world import Mover, OdometryNoise, Sensor, World, odometry, recording, sensor_angles, simulate
 
 __all__ = [
     "Scene", "demo_scene", "cast_circles", "cast_segments", "cast_boxes", "SCENES", "make_scene",
-    "scene_params", "simulate", "World", "Mover", "Sensor", "OdometryNoise", "odometry", "write_scene",
+    "scene_params", "simulate", "recording", "World", "Mover", "Sensor", "OdometryNoise", "odometry", "write_scene",
     "Scene3D", "box_scene_3d", "Trajectory", "drive", "sensor_angles", "log_suffix",
     "RingSensor", "RingScene", "RingWorld", "SURFACES", "FAMILIES_3D", "ring_sensor", "ring_scene",
     "beam_directions", "cast_planes", "cast_solid_boxes", "cast_cylinders", "drift_odometry", "write_ring_scene_mcap",

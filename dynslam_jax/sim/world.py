@@ -19,6 +19,8 @@ seeded by ``seed``, so a scene is the same every time.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import dataclasses
 import math
 
@@ -34,7 +36,7 @@ from .trajectory import Trajectory
 
 __all__ = [
     "World", "Mover", "Sensor", "OdometryNoise", "Scene", "simulate", "follow_path",
-    "travelled", "odometry", "cast_scene", "fixture_present", "sensor_angles", "along", "LEG_RADIUS_M", "FINE_DT_S",
+    "travelled", "odometry", "cast_scene", "fixture_present", "sensor_angles", "along", "recording", "LEG_RADIUS_M", "FINE_DT_S",
 ]
 
 LEG_RADIUS_M = 0.07  # a leg seen by a laser at knee height
@@ -432,6 +434,22 @@ def _pose_function(robot_path, robot_speed_mps, robot_start_m: float, robot_loop
     return at
 
 
+_RECORDING: contextvars.ContextVar[list | None] = contextvars.ContextVar("dynslam_sim_recording", default=None)
+
+
+@contextlib.contextmanager
+def recording():
+    """Within the block, every :func:`simulate` call appends its ``(world, movers)`` to the
+    yielded list: the true geometry a scene family built, for diagnostics that cast rays into
+    it (``with recording() as built: scene = make_scene(...)``)."""
+    built: list = []
+    token = _RECORDING.set(built)
+    try:
+        yield built
+    finally:
+        _RECORDING.reset(token)
+
+
 def simulate(
     world: World,
     movers: list[Mover],
@@ -462,6 +480,8 @@ def simulate(
     for only part of it; 0 permanent; -1 no return).
     """
     _check(sensor, odom)
+    if (built := _RECORDING.get()) is not None:
+        built.append((world, movers))
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0x51]))
     t = np.arange(n_scans) * sensor.dt_s
     t0 = max(0.0, odom.stamp_jitter_s - odom.time_offset_s)
