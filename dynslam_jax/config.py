@@ -22,8 +22,6 @@ import tomllib
 from pathlib import Path
 from typing import Any, NamedTuple
 
-import numpy as np
-
 from .config_checks import check, inert
 from .errors import ConfigError
 
@@ -483,6 +481,8 @@ class Params:
 
     def numeric(self) -> "NumericParams":
         """The numeric parameters as float32 arrays, for the compiled program."""
+        import numpy as np
+
         return NumericParams(
             **{name: np.float32(getattr(self, name)) for name in NumericParams._fields}
         )

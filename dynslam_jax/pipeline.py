@@ -12,6 +12,7 @@ import numpy as np
 
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from . import executables
 from .config import NumericParams, Params
 from .core.features import point_features
 from .core.projective import match_features
@@ -109,7 +110,8 @@ def map_pass(log: LaserLog, labels: np.ndarray, params: Params, *, mesh=None, ch
 
     def run(start, stop, keys):
         batch = gather_map_windows(mlog, ref[start:stop], comp[start:stop], labels, pad_to=chunk, turn=turn)
-        return classify_map_windows(_place(batch, mesh), angles, reach, num, _place(keys, mesh), **opts)[:1]
+        return executables.call(classify_map_windows, _place(batch, mesh), angles, reach, num, _place(keys, mesh),
+                                **opts)[:1]
 
     (out,) = _run_chunks(len(ref), chunk, seed + 1, run, progress)
     return out
@@ -427,7 +429,7 @@ def classify_log(
 
     def run(start, stop, keys):
         batch = gather_windows(log, ref[start:stop], nbr[start:stop], pad_to=chunk)
-        return classify_windows(_place(batch, mesh), angles, num, _place(keys, mesh), **static)
+        return executables.call(classify_windows, _place(batch, mesh), angles, num, _place(keys, mesh), **static)
 
     out = _run_chunks(len(ref), chunk, seed, run, progress)
     if not params.map_labels:

@@ -34,7 +34,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import se2
+from . import executables, se2
 from .core.features import endpoints
 from .core.projective import align_companion, local_match, to_companion
 from .core.windows import relative_poses
@@ -119,7 +119,8 @@ def align_pairs(log: LaserLog, first: np.ndarray, second: np.ndarray, init: np.n
         part = np.arange(start, min(start + chunk, len(first)))
         sel = np.concatenate([part, np.full(chunk - len(part), part[-1])])
         a, b = first[sel], second[sel]
-        pose, share = _align_checked(
+        pose, share = executables.call(
+            _align_checked,
             log.ranges_m[a], log.valid[a], log.ranges_m[b], log.valid[b], init[sel].astype(f32), angles,
             f32(params.pose_kernel_m), f32(0.5), f32(params.edge_max_m), f32(params.edge_per_range),
             f32(params.occlusion_margin_m), f32(inlier_m), iterations=PAIR_ITERATIONS, search_beams=PAIR_SEARCH_BEAMS)
@@ -146,7 +147,8 @@ def align_consecutive(log: LaserLog, params, *, gap: int = 1, first: np.ndarray 
         part = np.arange(start, min(start + chunk, len(first)))
         sel = np.concatenate([part, np.full(chunk - len(part), part[-1])])
         k = first[sel]
-        res = _align_batch(
+        res = executables.call(
+            _align_batch,
             log.ranges_m[k], log.valid[k], log.ranges_m[k + gap], log.valid[k + gap], odo[sel].astype(f32),
             angles, f32(params.pose_kernel_m), f32(params.gate_radius_m), f32(params.edge_max_m),
             f32(params.edge_per_range), f32(params.occlusion_margin_m), iterations=params.pose_iterations,

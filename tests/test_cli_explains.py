@@ -63,17 +63,19 @@ def test_top_level_help_lists_every_command_without_types_for_flags():
         assert f" {command} " in res.output
 
 
-def test_help_does_not_import_jax():
+def test_help_does_not_import_jax_numpy_or_the_readers():
+    """--help starts in a few tenths of a second: no JAX, no numpy, no log readers (mcap)."""
     import subprocess
     import sys
 
+    heavy = ("jax", "numpy", "mcap", "dynslam_jax.io")
     code = ("import sys\nfrom typer.testing import CliRunner\nfrom dynslam_jax.cli import app\n"
             "for args in (['--help'], ['classify', '--help'], ['map', '--help']):\n"
             "    res = CliRunner().invoke(app, args)\n    assert res.exit_code == 0, res.output\n"
-            "print(sorted(m for m in sys.modules if m == 'jax' or m.startswith('jax.')))")
+            f"print(sorted(m for m in sys.modules if m.split('.')[0] in {heavy!r} or m.startswith('dynslam_jax.io')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "[]", "dynslam --help or a command's help imports JAX"
+    assert out.stdout.strip() == "[]", f"dynslam --help or a command's help imports {out.stdout.strip()}"
 
 
 def test_help_lists_the_new_formats_and_the_laser_option():

@@ -1,6 +1,6 @@
 """The CLI's persistent compilation cache: a second process loads the programs the first one
-compiled; ``--no-cache`` and ``DYNSLAM_NO_CACHE=1`` keep it off; importing the library does not
-turn it on."""
+compiled; ``--no-cache`` and ``DYNSLAM_NO_CACHE=1`` keep it (and the executables) off; importing
+the library does not turn it on."""
 
 from __future__ import annotations
 
@@ -42,12 +42,16 @@ def small_log(tmp_path_factory):
 
 
 def test_a_second_process_loads_the_compiled_programs(tmp_path, small_log):
+    """JAX's cache alone (DYNSLAM_NO_EXECUTABLES=1): the second process finds classify_windows
+    there. By default the classifier's programs are loaded from executables/ instead, without
+    being traced (tests/test_executables.py), and JAX's cache keeps the others."""
     cache = tmp_path / "cache"
-    first = _classify(tmp_path, small_log, cache)
+    jax_only = {"DYNSLAM_NO_EXECUTABLES": "1"}
+    first = _classify(tmp_path, small_log, cache, env_extra=jax_only)
     n = _entries(cache)
     assert n > 0, "the first run wrote no cache entry"
-    assert HIT not in first
-    second = _classify(tmp_path, small_log, cache)
+    assert HIT not in first and not (cache / "executables").exists()
+    second = _classify(tmp_path, small_log, cache, env_extra=jax_only)
     assert HIT in second, second[-2000:]
     assert _entries(cache) == n, "the second run compiled programs the first had cached"
 
@@ -59,7 +63,7 @@ def test_the_cache_can_be_turned_off(tmp_path, small_log, how):
         _classify(tmp_path, small_log, cache, "--no-cache")
     else:
         _classify(tmp_path, small_log, cache, env_extra={"DYNSLAM_NO_CACHE": "1"})
-    assert _entries(cache) == 0
+    assert _entries(cache) == 0 and not (cache / "executables").exists()
 
 
 def test_importing_the_library_does_not_turn_it_on():

@@ -46,7 +46,8 @@ def _messages(path):
 @pytest.fixture(scope="module")
 def text_log(tmp_path_factory):
     path = tmp_path_factory.mktemp("rt") / "demo.log"
-    write_text_log(demo_scene(n_scans=14, n_beams=90, seed=3).log, path)
+    # 14 scans of 30 beams, classified with window 5: the shapes of other tests' runs (compiled once)
+    write_text_log(demo_scene(n_scans=14, n_beams=30, seed=3).log, path)
     return path
 
 
@@ -62,14 +63,15 @@ def test_text_to_mcap_round_trip_and_labelled_copy(text_log, tmp_path):
     np.testing.assert_allclose(b.stamps, a.stamps, atol=1e-9)
     np.testing.assert_allclose(b.beam_angles_rad, a.beam_angles_rad, atol=1e-6)  # float32 angles
     assert not np.isfinite(b.ranges_m[~b.valid]).any()  # no return is +inf (REP 117)
-    labels = classify(a, window=4)
-    np.testing.assert_array_equal(classify(b, window=4), labels)
+    labels = classify(a, window=5)
+    np.testing.assert_array_equal(classify(b, window=5), labels)
+    assert (labels == 1).any()
 
     # classify IN.mcap -o OUT.mcap: the input copied plus /scan/static, /scan/dynamic (the labels)
     # and /scan/permanent, /scan/transient (the map labels).
     out, npz = tmp_path / "out.mcap", tmp_path / "out.npz"
     for target in (out, npz):
-        res = runner.invoke(app, ["classify", str(mcap_path), "-o", str(target), "-q", "--window", "4"])
+        res = runner.invoke(app, ["classify", str(mcap_path), "-o", str(target), "-q", "--window", "5"])
         assert res.exit_code == 0, res.output
     np.testing.assert_array_equal(read_labels(npz).labels, labels)
     maps = read_labels(npz).map_labels

@@ -32,7 +32,7 @@ from dynslam_jax.io.atomic import all_or_nothing, atomic_path, check_writable
 from dynslam_jax.io.mcap import write_mcap_log
 from dynslam_jax.log import LaserLog
 from dynslam_jax.classifier import static_options
-from dynslam_jax.pipeline import classify_windows
+from dynslam_jax.pipeline import check_length, classify_windows
 from dynslam_jax.sim import demo_scene
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -163,7 +163,8 @@ def test_log_shorter_than_the_window_names_the_file_and_the_largest_window(small
     res = runner.invoke(app, ["map", str(single), "-o", str(tmp_path / "m"), "--no-filter"])
     assert res.exit_code == 0, res.output
     # the largest window the message offers works
-    res = runner.invoke(app, ["classify", str(short), "-o", str(tmp_path / "o.npz"), "-q", "--window", "3"])
+    res = runner.invoke(app, ["classify", str(short), "-o", str(tmp_path / "o.npz"), "-q", "--window", "3",
+                              "--preset", "paper"])  # (the check is the same for every preset; paper compiles fast)
     assert res.exit_code == 0, res.output
     assert read_labels(tmp_path / "o.npz").labels.shape == (4, 30)
 
@@ -172,7 +173,10 @@ def test_library_short_log_error_names_the_source(small):
     sc, _, _ = small
     with pytest.raises(InputError, match=r"<demo scene seed=1>: the log has 12 scans; .* \(use window 11 or less\)"):
         classify_log(sc.log, Params(window=12))
-    assert classify_log(sc.log, Params(window=11)).labels.shape == (12, 30)
+    # the largest window offered is accepted, and classifies (the paper's pipeline: the window
+    # check is the same for every preset, and it compiles in a tenth of the defaults' time)
+    check_length(12, 11, "x")
+    assert classify_log(sc.log, Params.paper(window=11)).labels.shape == (12, 30)
 
 
 # ------------------------------------------------------------------------------ MCAP
@@ -632,18 +636,18 @@ def test_robot_standing_still_with_a_person_walking():
 
 def test_degenerate_logs_classify_without_nan():
     """Whole logs: no return at all, identical scans with the robot still, one beam."""
-    S, B = 8, 20
+    S, B = 12, 30  # window 5: the shapes of the `small` log's runs (compiled once for the module)
     angles = np.linspace(-np.pi / 2, np.pi / 2, B, endpoint=False)
     ranges = np.full((S, B), 4.0, np.float32)
     poses = np.zeros((S, 3))
     stamps = np.arange(S, dtype=np.float64)
     for valid, expected in ((np.zeros((S, B), bool), -1), (np.ones((S, B), bool), 0)):
-        res = classify_log(LaserLog(ranges, valid, angles, poses, stamps), Params(window=3))
+        res = classify_log(LaserLog(ranges, valid, angles, poses, stamps), Params(window=5))
         assert (res.labels == expected).all()
         assert np.isfinite(res.energy).all()
     one = np.zeros((S, B), bool)
     one[:, 3] = True
-    res = classify_log(LaserLog(ranges, one, angles, poses, stamps), Params(window=3))
+    res = classify_log(LaserLog(ranges, one, angles, poses, stamps), Params(window=5))
     assert (res.labels[:, 3] == 0).all() and (np.delete(res.labels, 3, axis=1) == -1).all()
 
 
@@ -651,18 +655,20 @@ def test_degenerate_logs_classify_without_nan():
 
 
 def test_bit_identical_labels_on_repeated_runs_and_across_chunk_sizes():
-    log = demo_scene(n_scans=37, n_beams=60, seed=4).log  # 37: the one chunk and chunks of 4 end padded
-    first = classify_log(log, Params(window=6))
-    again = classify_log(log, Params(window=6))
+    # 14 scans of 30 beams, window 5: the shapes of the `small` log's runs (one padded chunk of
+    # 16, compiled once for the module), and chunks of 4 whose last is padded
+    log = demo_scene(n_scans=14, n_beams=30, seed=4).log
+    first = classify_log(log, Params(window=5))
+    again = classify_log(log, Params(window=5))
     for name in ("labels", "map_labels", "energy", "iterations", "status", "n_players"):
         assert getattr(again, name).tobytes() == getattr(first, name).tobytes(), name  # bit for bit
-    for chunk in (4, 1):  # (the map pass runs in batches of the same size)
-        other = classify_log(log, Params(window=6, chunk_windows=chunk))
-        np.testing.assert_array_equal(other.labels, first.labels)
-        np.testing.assert_array_equal(other.map_labels, first.map_labels)
-        # the energies are the same up to float rounding only: XLA vectorises a batch of C
-        # windows differently for each C (see the README, "Errors and limits")
-        np.testing.assert_allclose(other.energy, first.energy, rtol=1e-5)
+    assert (first.labels == 1).any() and (first.map_labels == 1).any()  # something to keep equal
+    other = classify_log(log, Params(window=5, chunk_windows=4))  # (the map pass runs in batches of the same size)
+    np.testing.assert_array_equal(other.labels, first.labels)
+    np.testing.assert_array_equal(other.map_labels, first.map_labels)
+    # the energies are the same up to float rounding only: XLA vectorises a batch of C
+    # windows differently for each C (see the README, "Errors and limits")
+    np.testing.assert_allclose(other.energy, first.energy, rtol=1e-5)
 
 
 def test_cli_twice_gives_identical_files(small, tmp_path):

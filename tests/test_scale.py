@@ -23,6 +23,7 @@ from dynslam_jax.sweep import grid_numeric, parse_grid
 
 runner = CliRunner()
 ROOT = Path(__file__).resolve().parents[1]
+SWEEP_GRID = ["delta0_m=0.03:0.2:2", "init_threshold=0.8:1.6:2"]  # 4 points: one compiled sweep for the module
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +46,7 @@ def _point_params(params, grid, k):
 
 def test_sweep_is_one_program_and_each_point_equals_a_separate_run(scene):
     params = Params(window=5)
-    grid = parse_grid(["delta0_m=0.03:0.2:2", "init_threshold=0.8:1.6:2"], params)
+    grid = parse_grid(SWEEP_GRID, params)
     assert grid.shape == (2, 2) and grid.points().shape == (4, 2)
     res = classify_log_sweep(scene.log, params, grid_numeric(params, grid))
     n_programs = classify_windows_sweep._cache_size()
@@ -156,7 +157,7 @@ def test_sweep_command_unlabelled_and_list(scene, tmp_path):
 
 # --------------------------------------------------------------------------- devices
 
-_TWO_DEVICES = textwrap.dedent("""
+_TWO_DEVICES = f"GRID = {SWEEP_GRID!r}\n" + textwrap.dedent("""
     import sys
     import numpy as np
     import jax
@@ -169,9 +170,9 @@ _TWO_DEVICES = textwrap.dedent("""
     assert mesh is not None and mesh.size == 2
     assert len(_place(np.zeros((4, 3)), mesh).sharding.device_set) == 2
     log = demo_scene(n_scans=40, seed=3).log
-    params = Params(window=5, chunk_windows=12)  # 40 windows: chunks of 12 (a multiple of 2), last padded
+    params = Params(window=5)  # 40 windows: one chunk of 64, padded, 32 on each device
     res = classify_log(log, params)
-    sweep = classify_log_sweep(log, params, grid_numeric(params, parse_grid(["delta0_m=0.03:0.2:3"], params)))
+    sweep = classify_log_sweep(log, params, grid_numeric(params, parse_grid(GRID, params)))
     np.savez(sys.argv[1], labels=res.labels, energy=res.energy, sweep=sweep.labels, maps=res.map_labels)
 """)
 
@@ -184,13 +185,14 @@ def test_two_devices_give_the_labels_of_one(scene, tmp_path):
                           timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
     two = np.load(out)
-    params = Params(window=5, chunk_windows=12)
+    # the one-device runs have the shapes of test_sweep_is_one_program_... (compiled once)
+    params = Params(window=5)
     one = classify_log(scene.log, params)
     np.testing.assert_array_equal(two["labels"], one.labels)
     np.testing.assert_array_equal(two["maps"], one.map_labels)  # the map pass, split across the devices too
     # energies: the same up to float32 rounding (each device vectorises its half-batch its own way)
     np.testing.assert_allclose(two["energy"], one.energy, rtol=1e-5, atol=1e-6)
-    sweep = classify_log_sweep(scene.log, params, grid_numeric(params, parse_grid(["delta0_m=0.03:0.2:3"], params)))
+    sweep = classify_log_sweep(scene.log, params, grid_numeric(params, parse_grid(SWEEP_GRID, params)))
     np.testing.assert_array_equal(two["sweep"], sweep.labels)
 
 

@@ -337,9 +337,9 @@ def test_pipeline_takes_the_solver_and_the_constraint():
     from dynslam_jax.sim import demo_scene
 
     assert Params().solver == "seeded" and Params().nonempty is False
-    log = demo_scene(n_scans=12, n_beams=40).log
-    res = classify_log(log, Params(window=4, nonempty=True, chunk_windows=16, map_labels=False))
-    assert res.labels.shape == (12, 40) and np.all(np.isfinite(res.energy))
+    log = demo_scene(n_scans=12, n_beams=30).log  # (the pose refinement's shapes: those of other tests)
+    res = classify_log(log, Params(window=5, nonempty=True, chunk_windows=16, map_labels=False))
+    assert res.labels.shape == (12, 30) and np.all(np.isfinite(res.energy))
     assert np.all((res.status == INFEASIBLE) == (res.n_players < 2))
 
 

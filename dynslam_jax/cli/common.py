@@ -13,10 +13,10 @@ from typing import Any, Optional
 import typer
 import typer.core
 
-from ..io import READERS
-
-#: what a log argument accepts, for the help texts (the registered readers)
-LOG_INPUTS = f"{', '.join(READERS)}, or a ROS 2 bag directory"
+#: what a log argument accepts, for the help texts: the extensions of dynslam_jax.io.READERS,
+#: written out so that a command's --help does not import the readers (and numpy, mcap);
+#: tests/test_cli.py checks that they are the registered readers
+LOG_INPUTS = ".log, .txt, .clf, .mcap, .bag, .db3, or a ROS 2 bag directory"
 
 
 def _no_bool_metavar(params: list) -> list:
@@ -89,15 +89,37 @@ def cache_dir() -> Path:
     return base / "dynslam-jax" / "jax"
 
 
+_executables: Path | None = None  # where this command keeps compiled executables (None: off)
+
+
+def with_executables(fn):
+    """Run a command with :mod:`dynslam_jax.executables` kept in the cache directory (set by the
+    app's callback; off with --no-cache), and the library's default (off) after it."""
+    @functools.wraps(fn)
+    def run(*args: Any, **kwargs: Any) -> Any:
+        from .. import executables
+
+        with executables.using(_executables):
+            return fn(*args, **kwargs)
+
+    return run
+
+
 def _use_compilation_cache(no_cache: bool) -> None:
     """Turn on JAX's persistent compilation cache for this process (every compiled program,
     however quick to compile, is kept), so that a later command with programs of the same
-    shapes loads them instead of compiling (3-4 s of a first ``dynslam classify``). Off with
-    ``--no-cache`` or ``DYNSLAM_NO_CACHE=1``. The library never turns it on by itself."""
+    shapes loads them instead of compiling, and :mod:`dynslam_jax.executables` beside it
+    (``executables/``: the classifier's programs, loaded without tracing or lowering them; off
+    alone with ``DYNSLAM_NO_EXECUTABLES=1``). Off with ``--no-cache`` or ``DYNSLAM_NO_CACHE=1``.
+    The library never turns them on by itself."""
     import os
 
+    global _executables
+    _executables = None
     if no_cache or os.environ.get("DYNSLAM_NO_CACHE", "").strip() not in ("", "0"):
         return
+    if os.environ.get("DYNSLAM_NO_EXECUTABLES", "").strip() in ("", "0"):  # (=1: JAX's cache alone)
+        _executables = cache_dir().parent / "executables"  # (dynslam_jax.executables: no tracing on a hit)
     settings = {"jax_compilation_cache_dir": str(cache_dir()), "jax_persistent_cache_min_compile_time_secs": 0.0,
                 "jax_persistent_cache_min_entry_size_bytes": 0}
     for name, value in settings.items():
@@ -112,9 +134,9 @@ def _use_compilation_cache(no_cache: bool) -> None:
 def _options(
     no_cache: bool = typer.Option(
         False, "--no-cache",
-        help="Compile every program afresh: do not read or write the compilation cache (also "
-             "DYNSLAM_NO_CACHE=1). The cache is dynslam-jax/jax in the user's cache directory (on Linux "
-             "~/.cache), or $DYNSLAM_CACHE_DIR/jax.",
+        help="Compile every program afresh: do not read or write the caches of compiled programs (also "
+             "DYNSLAM_NO_CACHE=1). They are dynslam-jax/jax and dynslam-jax/executables in the user's cache "
+             "directory (on Linux ~/.cache), or under $DYNSLAM_CACHE_DIR.",
     ),
 ) -> None:
     """Find the moving objects in laser scans (landscape theory of aggregation, JAX)."""
