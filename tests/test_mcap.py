@@ -93,7 +93,7 @@ def test_text_to_mcap_round_trip_and_labelled_copy(text_log, tmp_path):
     meta = {}
     with open(out, "rb") as fh:
         meta = {m.name: m.metadata for m in make_reader(fh).iter_metadata()}
-    assert Params.from_dict(__import__("json").loads(meta["dynslam"]["params"])).window == 4
+    assert Params.from_dict(__import__("json").loads(meta["dynslam"]["params"])).window == 5
 
 
 # ------------------------------------------------------------------------------ tf only
