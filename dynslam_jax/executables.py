@@ -9,8 +9,8 @@ the backend's versions, the devices and ``XLA_FLAGS``. A hit deserialises the ex
 runs it: the same binary, so the same bits.
 
 It is off unless a directory is set (:func:`use`: the CLI sets ``<cache>/executables`` beside
-JAX's cache; ``--no-cache`` leaves it off); the library never sets it. With it off, or for inputs
-placed on several devices, :func:`call` is the jitted call itself. An entry that cannot be
+JAX's cache; ``--no-cache`` leaves it off); the library never sets it. With it off, or in a process
+with several devices (whose inputs may be sharded), :func:`call` is the jitted call itself. An entry that cannot be
 read (truncated, another version's) is compiled again and replaced.
 """
 
@@ -29,8 +29,6 @@ __all__ = ["use", "using", "directory", "call", "source_digest"]
 
 _STATE: dict[str, Any] = {"dir": None}
 _LOADED: dict[str, Callable] = {}  # key -> executable, this process
-_SOURCE: list[str] = []  # the package's source digest, computed once
-_READY: list[bool] = []  # whether this process has set up what loaded executables call
 
 
 def use(path: str | os.PathLike | None) -> None:
@@ -56,17 +54,16 @@ def directory() -> Path | None:
     return _STATE["dir"]
 
 
+@functools.lru_cache(maxsize=1)
 def source_digest() -> str:
     """SHA-256 of every ``.py`` file of this package (names and contents): any change of the
     code makes new keys."""
-    if not _SOURCE:
-        root = Path(__file__).resolve().parent
-        h = hashlib.sha256()
-        for p in sorted(root.rglob("*.py")):
-            h.update(str(p.relative_to(root)).encode())
-            h.update(p.read_bytes())
-        _SOURCE.append(h.hexdigest())
-    return _SOURCE[0]
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for p in sorted(root.rglob("*.py")):
+        h.update(str(p.relative_to(root)).encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()
 
 
 #: JAX settings that change what a traced program is
@@ -95,42 +92,48 @@ def _leaf(x) -> str:
     return str(jax.typeof(x))  # dtype, shape and weak type: what the compiled program accepts
 
 
-def _key(fn: Callable, args: tuple, static: dict) -> str:
+@functools.lru_cache(maxsize=1)
+def _environment() -> str:
+    """What a key shares with every other key of this process: the package's source, JAX's and
+    the backend's versions, the devices, the host, ``XLA_FLAGS``, the JAX settings of
+    :data:`_CONFIG` (read once: the CLI sets none of them after its first program)."""
     import jax
     import jaxlib
 
-    leaves, tree = jax.tree_util.tree_flatten(args)
     devices = jax.local_devices()
-    parts = [
-        getattr(fn, "__module__", ""), getattr(fn, "__qualname__", repr(fn)),
-        repr(sorted(static.items())), str(tree), ";".join(_leaf(x) for x in leaves),
-        source_digest(), jax.__version__, jaxlib.__version__,
-        devices[0].client.platform_version, str([d.device_kind for d in devices]),
-        os.environ.get("XLA_FLAGS", ""), sys.version.split()[0], _host(),
+    return "\n".join([
+        source_digest(), jax.__version__, jaxlib.__version__, devices[0].client.platform_version,
+        str([d.device_kind for d in devices]), os.environ.get("XLA_FLAGS", ""), sys.version.split()[0], _host(),
         *(f"{name}={getattr(jax.config, name, None)}" for name in _CONFIG),
-    ]
+    ])
+
+
+def _key(fn: Callable, args: tuple, static: dict) -> str:
+    import jax
+
+    leaves, tree = jax.tree_util.tree_flatten(args)
+    parts = [getattr(fn, "__module__", ""), getattr(fn, "__qualname__", repr(fn)), repr(sorted(static.items())),
+             str(tree), ";".join(_leaf(x) for x in leaves), _environment()]
     return hashlib.sha256("\n".join(parts).encode()).hexdigest()
 
 
-def _sharded(leaves) -> bool:
+@functools.lru_cache(maxsize=1)
+def _set_up_lapack() -> None:
+    """LAPACK's kernels (jnp.linalg.solve in the alignments) are set up when a program using them
+    is first lowered; an executable loaded before that crashes the process when it runs.
+    Lowering one 3 x 3 solve sets them up (a few milliseconds), once per process."""
     import jax
+    import jax.numpy as jnp
+    import numpy as np
 
-    return any(isinstance(x, jax.Array) and len(x.sharding.device_set) > 1 for x in leaves)
+    jax.jit(jnp.linalg.solve).lower(np.eye(3, dtype=np.float32), np.ones(3, np.float32))
 
 
 def _load(path: Path):
     import jax
     from jax.experimental.serialize_executable import deserialize_and_load
 
-    if not _READY:
-        # LAPACK's kernels (jnp.linalg.solve in the alignments) are set up when a program using
-        # them is first lowered; an executable loaded before that crashes the process when it
-        # runs. Lowering one 3 x 3 solve sets them up (a few milliseconds).
-        import jax.numpy as jnp
-        import numpy as np
-
-        jax.jit(jnp.linalg.solve).lower(np.eye(3, dtype=np.float32), np.ones(3, np.float32))
-        _READY.append(True)
+    _set_up_lapack()
     try:
         payload, in_tree, out_tree = pickle.loads(path.read_bytes())
         return deserialize_and_load(payload, in_tree, out_tree, execution_devices=jax.local_devices()[:1])
@@ -192,7 +195,7 @@ def call(fn: Callable, *args, **static):
         return fn(*args, **static)
     import jax
 
-    if len(jax.local_devices()) > 1 or _sharded(jax.tree_util.tree_leaves(args)):
+    if len(jax.local_devices()) > 1:  # (inputs may be placed on several devices: jit places them)
         return fn(*args, **static)
     key = _key(fn, args, static)
     exe = _LOADED.get(key)
