@@ -31,6 +31,11 @@ if os.environ.get("DYNSLAM_TEST_CACHE", "1") != "0":  # DYNSLAM_TEST_CACHE=0: co
     _CACHE, _OWNER = _session_cache()
     os.environ["DYNSLAM_CACHE_DIR"] = str(_CACHE)  # the CLI's cache is <dir>/jax: the same programs
     os.environ.pop("DYNSLAM_NO_CACHE", None)
+    # The CLI's kept executables (dynslam_jax.executables) are compiled apart from JAX's cache
+    # (executables._compile), so with them every CLI command of a new shape compiled its
+    # programs afresh instead of loading what another test compiled; tests/test_executables.py
+    # turns them on where it tests them.
+    os.environ["DYNSLAM_NO_EXECUTABLES"] = "1"
     for _name, _value in {"jax_compilation_cache_dir": str(_CACHE / "jax"),
                           "jax_persistent_cache_min_compile_time_secs": 0.2,
                           "jax_persistent_cache_min_entry_size_bytes": 0}.items():

@@ -147,6 +147,7 @@ def test_the_cli_keeps_executables_beside_the_compilation_cache_and_not_with_no_
 
     monkeypatch.setenv("DYNSLAM_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.delenv("DYNSLAM_NO_CACHE", raising=False)
+    monkeypatch.delenv("DYNSLAM_NO_EXECUTABLES", raising=False)  # (tests/conftest.py turns them off elsewhere)
     log = tmp_path / "s.log"
     write_text_log(demo_scene(n_scans=14, n_beams=30, seed=4).log, log)
     runner = CliRunner()

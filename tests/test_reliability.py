@@ -713,7 +713,10 @@ def test_ctrl_c_leaves_no_partial_output_and_a_rerun_completes(tmp_path):
     assert "Traceback" not in text, text[text.find("Traceback"):][:4000]
     assert "interrupted" in text, text[-2000:]
     assert _files(tmp_path) == {"long.log"}  # no output, no temporary
-    rerun = subprocess.run(cmd + ["-q"], capture_output=True, env=env, timeout=300)
+    # (the rerun's classifier quick to compile and run: what is tested is that the interrupted
+    # run left nothing in its way)
+    quick = ["--window", "4", "--association", "nearest", "--solver", "threshold", "--no-map-labels"]
+    rerun = subprocess.run(cmd + ["-q", *quick], capture_output=True, env=env, timeout=300)
     assert rerun.returncode == 0, rerun.stderr.decode()
     assert read_labels(out).labels.shape == (2000, 90)
     assert _files(tmp_path) == {"long.log", "long.labels.npz"}
