@@ -56,65 +56,6 @@ def pytest_xdist_auto_num_workers(config):
     return min((os.cpu_count() or 1) + 1, 5)
 
 
-#: The longest tests, longest first (a run of the suite on the 2-core machine, 2026-12-21): they start
-#: first, one per worker in turn (:func:`pytest_collection_modifyitems`). Only the order depends on
-#: it; a name that is gone is ignored.
-_LONGEST = tuple("tests/" + t for t in (
-    "test_executables.py::test_a_second_process_classifies_without_tracing_the_programs_and_gives_the_same_labels",
-    "test_scale.py::test_two_devices_give_the_labels_of_one",
-    "test_tune.py::test_cached_association_gives_the_classifiers_features",
-    "test_geometry.py::test_quarter_degree_270_degree_laser_end_to_end",
-    "test_reliability.py::test_an_output_directory_is_created_but_not_its_parents",
-    "test_mcap.py::test_gather_point_windows_and_batched_classify_match_loops",
-    "test_cli.py::test_classify_both_real_logs_end_to_end",
-    "test_tune.py::test_implicit_gradient_matches_finite_differences_and_unrolling",
-    "test_energy.py::test_energy_and_flip_gains_equal_the_definition",
-    "test_notebook_helpers.py::test_loss_surface_equals_batch_loss_point_by_point",
-    "test_notebooks.py::test_notebook_runs[tuning]",
-    "test_executables.py::test_the_cli_keeps_executables_beside_the_compilation_cache_and_not_with_no_cache",
-    "test_notebooks.py::test_notebook_runs[solvers]",
-    "test_mcap.py::test_text_to_mcap_round_trip_and_labelled_copy",
-    "test_features.py::test_vmapped_batch_equals_loop_over_windows",
-    "test_mcap.py::test_3d_box_is_dynamic_with_kiss_icp_poses",
-    "test_pipeline.py::test_one_compilation_per_shape",
-    "test_tune.py::test_surrogate_agrees_with_the_hard_classifier_at_low_temperature",
-    "test_map_labels.py::test_the_map_labels_find_what_the_window_labels_cannot",
-    "test_stream.py::test_stream_labels_equal_the_batch_labels_on_generated_scenes[crowd-params0]",
-    "test_map_labels.py::test_map_poses_agree_across_revisits_better_than_the_chained_poses",
-    "test_stream.py::test_stream_labels_equal_the_batch_labels_on_real_logs[r1-scan_to_scan]",
-    "test_tune.py::test_windows_of_several_sensors_train_in_groups",
-    "test_compilation_cache.py::test_a_second_process_loads_the_compiled_programs",
-    "test_reliability.py::test_bit_identical_labels_on_repeated_runs_and_across_chunk_sizes",
-    "test_rosbag.py::test_classify_a_bag_from_the_cli_and_write_labels_as_mcap",
-    "test_carmen.py::test_the_issue_file_reads",
-    "test_energy.py::test_sequential_icm_never_raises_energy_and_ends_in_a_local_minimum",
-    "test_reliability.py::test_errors_reach_stderr_while_the_progress_bar_is_live",
-    "test_tune.py::test_a_few_adam_steps_lower_the_loss",
-))
-
-
-def pytest_collection_modifyitems(session, config, items):
-    """Longest tests first, spread over the workers. pytest-xdist's work-stealing scheduler gives
-    each worker a contiguous block of the collection (sizes as computed below) and lets an idle
-    worker take the second half of the longest queue: with the long tests at the head of every
-    block and the short ones behind them, the session does not end waiting on a long test that a
-    worker reached last. The rest keep their order."""
-    workers = int(getattr(config, "workerinput", {}).get("workercount", 1))
-    rank = {name: i for i, name in enumerate(_LONGEST)}
-    longest = sorted((it for it in items if it.nodeid in rank), key=lambda it: rank[it.nodeid])
-    rest = [it for it in items if it.nodeid not in rank]
-    left, sizes = len(items), []
-    for k in range(workers):  # the scheduler's first split: len(pending) // nodes remaining each
-        sizes.append(left // (workers - k))
-        left -= sizes[-1]
-    blocks = [longest[k::workers] for k in range(workers)]
-    for block, size in zip(blocks, sizes):
-        take = max(size - len(block), 0)
-        block += rest[:take]
-        del rest[:take]
-    items[:] = [it for block in blocks for it in block] + rest
-
-
 def pytest_unconfigure(config):
     """The session's cache goes with it (removed by the process that made it)."""
     import shutil
