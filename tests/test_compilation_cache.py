@@ -12,9 +12,10 @@ import pytest
 
 from dynslam_jax import write_text_log
 
-# A quick configuration (the cache works alike for every program): nearest association, the
-# threshold labeller, a short window, no map pass.
-QUICK = ["--association", "nearest", "--solver", "threshold", "--window", "4", "--no-map-labels", "--quiet"]
+from .quick import QUICK_FLAGS
+
+# A quick configuration (tests/quick.py: the cache works alike for every program).
+QUICK = [*QUICK_FLAGS, "--quiet"]
 HIT = "Persistent compilation cache hit for 'jit_classify_windows'"
 
 

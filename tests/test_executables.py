@@ -15,8 +15,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from dynslam_jax import Params, classify_log, executables
+from dynslam_jax import executables
 from dynslam_jax.sim import demo_scene
+
+from .quick import QUICK, QUICK_FLAGS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -89,10 +91,7 @@ _SECOND = textwrap.dedent("""
     sizes = [f._cache_size() for f in (classify_windows, _align_batch)]
     np.savez(sys.argv[2], labels=res.labels, sizes=np.array(sizes), traced=len(traced))
 """)
-# Two of the classifier's programs (the scan-to-scan alignment, the windows), quick to compile:
-# nearest association, the threshold labeller, no map pass.
-QUICK = dict(window=4, association="nearest", solver="threshold", map_labels=False)
-QUICK_FLAGS = ["--window", "4", "--association", "nearest", "--solver", "threshold", "--no-map-labels"]
+# Two of the classifier's programs (the scan-to-scan alignment, the windows), quick to compile (tests/quick.py).
 
 
 def test_a_second_process_classifies_without_tracing_the_programs_and_gives_the_same_labels(tmp_path):

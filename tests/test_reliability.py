@@ -35,6 +35,8 @@ from dynslam_jax.classifier import static_options
 from dynslam_jax.pipeline import check_length, classify_windows
 from dynslam_jax.sim import demo_scene
 
+from .quick import QUICK_FLAGS
+
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()
 WINDOW = ["--window", "5"]
@@ -715,8 +717,7 @@ def test_ctrl_c_leaves_no_partial_output_and_a_rerun_completes(tmp_path):
     assert _files(tmp_path) == {"long.log"}  # no output, no temporary
     # (the rerun's classifier quick to compile and run: what is tested is that the interrupted
     # run left nothing in its way)
-    quick = ["--window", "4", "--association", "nearest", "--solver", "threshold", "--no-map-labels"]
-    rerun = subprocess.run(cmd + ["-q", *quick], capture_output=True, env=env, timeout=300)
+    rerun = subprocess.run(cmd + ["-q", *QUICK_FLAGS], capture_output=True, env=env, timeout=300)
     assert rerun.returncode == 0, rerun.stderr.decode()
     assert read_labels(out).labels.shape == (2000, 90)
     assert _files(tmp_path) == {"long.log", "long.labels.npz"}
