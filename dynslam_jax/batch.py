@@ -112,17 +112,18 @@ def read_cloud_log(path: Path, params: Params):
                      kept=msgs.kept)
 
 
-def cloud_point_labels(read, labels: np.ndarray) -> list[np.ndarray]:
+def cloud_point_labels(read, labels: np.ndarray, *, margin_m: float = 0.0) -> list[np.ndarray]:
     """Per scan (m_all,) int8 labels of every point of each input cloud, in the message's
     order, from the players' ``labels`` (n_scans, n_players): each point read gets its
-    nearest player's label (:func:`dynslam_jax.clouds.point_labels`), the others -1."""
+    nearest player's label, or dynamic where a dynamic player is within ``margin_m`` of that
+    (``point_label_margin_m``; :func:`dynslam_jax.clouds.point_labels`), the others -1."""
     from .clouds import point_labels
 
     players, ok = read.log.players()
     out = []
     for k, (cloud, keep) in enumerate(zip(read.clouds, read.kept)):
         lab = np.full(len(keep), -1, np.int8)
-        lab[keep] = point_labels(cloud, players[k][ok[k]], labels[k][ok[k]])
+        lab[keep] = point_labels(cloud, players[k][ok[k]], labels[k][ok[k]], margin_m=margin_m)
         out.append(lab)
     return out
 
@@ -172,7 +173,8 @@ def classify_file(path: Path, target: Path, params: Params, progress: Callable[[
     else:
         result = classify_log(log, params, progress=progress, phase=phase)
     phase("writing")
-    points = cloud_point_labels(read, result.labels) if kind == "cloud" else None
+    points = cloud_point_labels(read, result.labels, margin_m=result.params.point_label_margin_m) \
+        if kind == "cloud" else None
     if to_mcap:
         if read is not None and suffix == ".mcap":
             write_labelled_copy(path, target, read, result.labels, map_labels=result.map_labels,

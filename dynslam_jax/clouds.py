@@ -18,7 +18,7 @@ from .log import CloudLog, RangeImages
 if TYPE_CHECKING:
     from .io.ros_read import CloudMessages
 
-__all__ = ["voxel_centroids", "downsample_to", "scan_points", "kiss_icp_poses", "cloud_log", "ring_table",
+__all__ = ["voxel_centroids", "voxel_medoids", "downsample_to", "scan_points", "kiss_icp_poses", "cloud_log", "ring_table",
            "RingLayout", "ring_layout", "range_image", "range_images", "point_labels"]
 
 
@@ -38,13 +38,28 @@ def voxel_centroids(points: np.ndarray, voxel_m: float) -> np.ndarray:
     return sums / counts[:, None]
 
 
+def voxel_medoids(points: np.ndarray, voxel_m: float) -> np.ndarray:
+    """(V, 3) in each occupied cubic voxel of side ``voxel_m``, the point nearest the centroid of
+    its points: a measured point, so on a surface. (A centroid of a voxel that holds two
+    surfaces, a floor and the foot of a wall or a car's flank, floats between them, at a
+    distance from every surface that any companion reads as motion.)"""
+    _, inverse, counts = np.unique(_voxel_keys(points, voxel_m), return_inverse=True, return_counts=True)
+    sums = np.zeros((len(counts), 3))
+    np.add.at(sums, inverse, points)
+    off = points - (sums / counts[:, None])[inverse]
+    order = np.lexsort((np.einsum("ij,ij->i", off, off), inverse))  # per voxel, the nearest first
+    first = np.r_[True, inverse[order][1:] != inverse[order][:-1]]
+    return points[order[first]]
+
+
 def _n_voxels(points: np.ndarray, voxel_m: float) -> int:
     return len(np.unique(_voxel_keys(points, voxel_m, shifted=True)))
 
 
-def downsample_to(points: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
-    """At most ``n`` points spread evenly over the cloud: voxel centroids at the largest voxel
-    size that still leaves ``n`` or more voxels (found by bisection), then a random ``n`` of them.
+def downsample_to(points: np.ndarray, n: int, rng: np.random.Generator, *, medoids: bool = False) -> np.ndarray:
+    """At most ``n`` points spread evenly over the cloud: voxel centroids (``medoids``: the
+    voxels' medoids, :func:`voxel_medoids`) at the largest voxel size that still leaves ``n`` or
+    more voxels (found by bisection), then a random ``n`` of them.
 
     Args:
       points: (m, 3) finite points, metres.
@@ -77,14 +92,15 @@ def downsample_to(points: np.ndarray, n: int, rng: np.random.Generator) -> np.nd
                 lo = mid
             else:
                 hi = mid
-        cents = voxel_centroids(points, lo)
+        cents = (voxel_medoids if medoids else voxel_centroids)(points, lo)
     return cents[rng.choice(len(cents), size=n, replace=False)]
 
 
 def scan_points(points: np.ndarray, n_players: int, match_factor: int, seed: int, *,
                 sampling: str = "voxel") -> tuple[np.ndarray, np.ndarray]:
     """One scan's fixed-size point set: ``n_players`` players (``sampling`` 'voxel':
-    :func:`downsample_to`; 'points': a random subset of the points), then ``match_factor * n_players``
+    :func:`downsample_to`, voxel centroids; 'medoid': the same with voxel medoids; 'points': a
+    random subset of the points), then ``match_factor * n_players``
     association candidates (a denser downsampling, so a static player finds a close match in
     another scan; 0 for none: the projective association measures against the range images),
     padded with invalid points where the cloud is smaller.
@@ -99,7 +115,7 @@ def scan_points(points: np.ndarray, n_players: int, match_factor: int, seed: int
     if sampling == "points":
         players = np.asarray(points, np.float64)[rng.choice(len(points), min(n_players, len(points)), replace=False)]
     else:
-        players = downsample_to(points, n_players, rng)
+        players = downsample_to(points, n_players, rng, medoids=sampling == "medoid")
     cands = downsample_to(points, n_cand, rng) if n_cand else np.zeros((0, 3))
     out[: len(players)], valid[: len(players)] = players, True
     out[n_players : n_players + len(cands)], valid[n_players : n_players + len(cands)] = cands, True
@@ -250,18 +266,27 @@ def range_images(clouds: list[np.ndarray], layout: RingLayout) -> RangeImages:
     return RangeImages(cells, np.asarray(layout.elevations_rad, np.float64))
 
 
-def point_labels(points: np.ndarray, players: np.ndarray, labels: np.ndarray) -> np.ndarray:
-    """(m,) int8 label of each point of one cloud (m, 3): that of its nearest player
-    (``players`` (n, 3), sensor frame, with ``labels`` (n,); players with label -1 are not
-    used). -1 for every point where no player has a label."""
+def point_labels(points: np.ndarray, players: np.ndarray, labels: np.ndarray, *, margin_m: float = 0.0) -> np.ndarray:
+    """(m,) int8 label of each point of one cloud (m, 3) from the players' (``players`` (n, 3),
+    sensor frame, with ``labels`` (n,); players with label -1 are not used): dynamic where the
+    nearest dynamic player is at most ``margin_m`` farther than the nearest static one (0: the
+    nearest player's label). Players are sparse (a 1,024 of a street's 14,000 points): a
+    walker's head or legs are often nearer a floor or wall player than one of its own, and the
+    margin gives them the mover's label. -1 for every point where no player has a label."""
     from scipy.spatial import cKDTree
 
     keep = labels >= 0
     out = np.full(len(points), -1, np.int8)
     if not keep.any() or not len(points):
         return out
-    _, idx = cKDTree(np.asarray(players, np.float64)[keep]).query(np.asarray(points, np.float64))
-    out[:] = labels[keep][idx]
+    pts, q, lab = np.asarray(points, np.float64), np.asarray(players, np.float64)[keep], labels[keep]
+    dyn = lab == 1
+    if margin_m <= 0.0 or dyn.all() or not dyn.any():
+        out[:] = lab[cKDTree(q).query(pts)[1]]
+        return out
+    d_static = cKDTree(q[~dyn]).query(pts)[0]
+    d_dynamic = cKDTree(q[dyn]).query(pts, distance_upper_bound=float(d_static.max()) + margin_m)[0]
+    out[:] = (d_dynamic <= d_static + margin_m).astype(np.int8)
     return out
 
 

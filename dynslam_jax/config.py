@@ -7,7 +7,7 @@ Lengths are metres, angles radians. Fields fall in two kinds:
 * *numeric* fields, declared with a ``unit``, travel into the compiled program as arrays
   (:data:`NumericParams`, derived from those fields, as :data:`NUMERIC_UNITS` is), so a sweep
   over them reuses one compilation (and can be vmapped).
-* the *host* fields, neither (the numpy mapper's ``icp_*``, ``kiss_*``, ``map_max_range_m``,
+* the *host* fields, neither (the numpy mapper's ``icp_*``, ``kiss_*``, ``map_max_range_m``, 3D ``point_label_margin_m``,
   ``grid_*``), are read after classification and never enter a compiled program.
 
 ``Params.from_file`` reads JSON or TOML; ``Params.to_json`` writes what a run used, and every
@@ -76,11 +76,18 @@ class Params:
     )
     cloud_sampling: str = _field(
         "voxel",
-        "how each 3D scan's players are drawn: 'voxel', evenly over space (voxel centroids), or "
-        "'points', evenly over its points (a random subset: near surfaces, which hold most points, "
-        "get most players)",
+        "how each 3D scan's players are drawn: 'voxel', evenly over space (voxel centroids); "
+        "'medoid', the same with each voxel's point nearest its centroid (a measured point, on a "
+        "surface: a centroid where a floor meets a wall floats between them); or 'points', evenly "
+        "over its points (a random subset: near surfaces, which hold most points, get most players)",
         static=True,
-        choices=("voxel", "points"),
+        choices=("voxel", "medoid", "points"),
+    )
+    point_label_margin_m: float = _field(
+        0.0,
+        "3D: each input point gets its nearest player's label, or dynamic where a dynamic player "
+        "is at most this much farther than the nearest static one (0: the nearest player's label)",
+        static=False,
     )
     cloud_match_factor: int = _field(
         4,

@@ -41,22 +41,29 @@ N_SCANS = 100
 POSES = "odom"  # the drifting odometry; "true" for the true poses (a diagnostic)
 TRAIN = [(f, s) for f in ("lab", "street") for s in (1, 2, 3)]
 HELD = [(f, s) for f in ("lab", "street", "hall") for s in (11, 12, 13)]
-# The fourth stage of the choice. The first (window 10/20, delta0 0.05/0.1, start threshold 2/3,
+# The fifth stage of the choice. The first (window 10/20, delta0 0.05/0.1, start threshold 2/3,
 # coherence radius 0.1/0.3 m; results/compare_3d_stage1.md) put its best at the edges of its
 # grid; the second (window 20/30, delta0 0.03/0.05, threshold 1.5/2, voxel or point players;
 # results/compare_3d_stage2.md) chose window 30, delta0 0.03, threshold 2, voxel players; the
 # third (how delta grows with the distance travelled and the range; results/compare_3d_stage3.md)
-# kept the 2D defaults for both. This one weighs the paper's pairwise term against the field and
-# the coherence: on the held-back scenes of the third stage, the energy raised the floor and wall
-# false positives above its own start (street walls 4.2 -> 6.7 %), almost all of them players on
-# those surfaces (not points given a mover's label), and without the pairwise term they fell.
-# (Coherence weight 0.06 instead of 0.0208 was tried with each pairwise weight on the training
-# seeds too: mean AA 0.955-0.964, below every row here.)
+# kept the 2D defaults for both; the fourth (results/compare_3d_stage4.md) took a quarter of the
+# paper's pairwise weight (the 2D one spread movers' labels over floors and walls). This one
+# is over the players and how their labels reach the points: voxel centroids or medoids (a
+# centroid where a floor meets a wall or a parked car floats off both, and every companion
+# reads the gap as motion: on the fourth stage's street scenes 26 % of the players on parked
+# cars and bins were dynamic), and the margin by which a dynamic player may be farther than
+# the nearest static one and still give a point its label (sparse players: a walker's points
+# are often nearer a floor player than one of the walker's own). The margin is applied after
+# classification, so the grid classifies once per sampling. Chosen: the best training AA among
+# the points with at most 1 % of the floor, ceiling and wall points dynamic on the training
+# seeds (the issue's target for surfaces), else the best AA.
 GRID = {
-    "pair_weight": [0.0, 0.0064, 0.02562],
+    "cloud_sampling": ["voxel", "medoid"],
+    "point_label_margin_m": [0.0, 0.1, 0.2, 0.3, 0.4, 0.5],
 }
-FIXED = {"window": 30, "delta0_m": 0.03, "init_threshold": 2.0, "cloud_sampling": "voxel", "smooth_radius_m": 0.3,
-         "delta_per_m": 0.01, "delta_per_range": 0.001761}
+FIXED = {"window": 30, "delta0_m": 0.03, "init_threshold": 2.0, "smooth_radius_m": 0.3,
+         "delta_per_m": 0.01, "delta_per_range": 0.001761, "pair_weight": 0.0064}
+SURFACE_LIMIT = 0.01  # the most floor, ceiling and wall points a chosen point may label dynamic (training)
 SURF = {name: i for i, name in enumerate(SURFACES)}
 
 
@@ -81,17 +88,22 @@ class Case:
         self.truth = np.concatenate(self.scene.truth)
         self.transient = np.concatenate(self.scene.transient)
         self.surface = np.concatenate(self.scene.surface)
-        self._read, self._key = None, None
+        self._read, self._key, self._players = None, None, {}
 
-    def ours(self, params: Params) -> tuple[np.ndarray, float]:
+    def ours(self, params: Params, *, cached: bool = False) -> tuple[np.ndarray, float]:
         """Per-point labels and the seconds from the file to them (the file is read again
-        where the reading parameters differ from the last read's)."""
+        where the reading parameters differ from the last read's). ``cached``: reuse the
+        players' labels of an earlier call whose parameters differ only in the point labels'
+        margin (the grid's; the seconds are then not the whole path's)."""
         t0 = time.perf_counter()
         key = (params.association, params.cloud_sampling, params.cloud_players)
         if self._read is None or self._key != key:
             self._read, self._key = read_cloud_log(self.path, params), key
-        res = classify_cloud_log(self._read.log, params)
-        labels = np.concatenate(cloud_point_labels(self._read, res.labels))
+        solve = params.replace(point_label_margin_m=0.0)
+        if not (cached and solve in self._players):
+            self._players = {solve: classify_cloud_log(self._read.log, params).labels}
+        labels = np.concatenate(cloud_point_labels(self._read, self._players[solve],
+                                                   margin_m=params.point_label_margin_m))
         return labels, time.perf_counter() - t0
 
 
@@ -99,14 +111,21 @@ def mean_aa(rows: list[dict]) -> float:
     return float(np.mean([r["AA"] for r in rows]))
 
 
+def surfaces_dynamic(rows: list[dict]) -> float:
+    """The largest of the mean floor, ceiling and wall dynamic shares over ``rows``."""
+    return float(max(np.nanmean([r[f"{s}_dyn"] for r in rows]) for s in ("floor", "ceiling", "wall")))
+
+
 def grid(cases: list[Case]) -> tuple[Params, list]:
     table = []
+    # the margin varies fastest: each sampling's classification is reused across its margins
     for values in itertools.product(*GRID.values()):
         p = Params.clouds(**FIXED, **dict(zip(GRID, values)))
-        rows = [scores(c.ours(p)[0], c.truth, c.surface) for c in cases]
-        table.append((dict(zip(GRID, values)), mean_aa(rows)))
-        print(f"  {table[-1][0]}: training mean AA {table[-1][1]:.4f}", flush=True)
-    best = max(table, key=lambda r: r[1])
+        rows = [scores(c.ours(p, cached=True)[0], c.truth, c.surface) for c in cases]
+        table.append((dict(zip(GRID, values)), mean_aa(rows), surfaces_dynamic(rows)))
+        print(f"  {table[-1][0]}: training mean AA {table[-1][1]:.4f}, surfaces dynamic {table[-1][2]:.4f}", flush=True)
+    ok = [r for r in table if r[2] <= SURFACE_LIMIT] or table
+    best = max(ok, key=lambda r: r[1])
     return Params.clouds(**FIXED, **best[0]), table
 
 
@@ -134,8 +153,9 @@ def main() -> None:
             print("grid on training seeds (lab, street 1-3):", flush=True)
             params, table = grid(train)
             lines += ["## Grid on training seeds (mean point AA over lab and street seeds 1-3)", "",
-                      "| " + " | ".join(GRID) + " | training AA |", "|" + "---|" * (len(GRID) + 1)]
-            lines += ["| " + " | ".join(str(v[k]) for k in GRID) + f" | {aa:.4f} |" for v, aa in table]
+                      "| " + " | ".join(GRID) + " | training AA | floor / ceiling / wall dynamic, largest |",
+                      "|" + "---|" * (len(GRID) + 2)]
+            lines += ["| " + " | ".join(str(v[k]) for k in GRID) + f" | {aa:.4f} | {sd:.4f} |" for v, aa, sd in table]
             chosen = {k: getattr(params, k) for k in (*GRID, *FIXED)}
             lines += ["", f"Chosen: `{json.dumps(chosen)}`", ""]
             (RESULTS / "clouds_preset.json").write_text(json.dumps(chosen, indent=1) + "\n")
@@ -167,6 +187,8 @@ def main() -> None:
             print(lines[-1], flush=True)
         # each component earns its place: the chosen parameters with one part removed
         ablations = {
+            "voxel centroids as players (cloud_sampling='voxel')": dict(cloud_sampling="voxel"),
+            "nearest player's label for every point (point_label_margin_m=0)": dict(point_label_margin_m=0.0),
             "point-to-point (association='nearest')": dict(association="nearest"),
             "no scan-to-scan alignment (pose_refinement='odometry')": dict(pose_refinement="odometry"),
             "no energy (solver='threshold': the start labels)": dict(solver="threshold"),
