@@ -112,18 +112,23 @@ def read_cloud_log(path: Path, params: Params):
                      kept=msgs.kept)
 
 
-def cloud_point_labels(read, labels: np.ndarray, *, margin_m: float = 0.0) -> list[np.ndarray]:
+def cloud_point_labels(read, labels: np.ndarray, *, margin_m: float = 0.0, level_planes: bool = True) -> list[np.ndarray]:
     """Per scan (m_all,) int8 labels of every point of each input cloud, in the message's
     order, from the players' ``labels`` (n_scans, n_players): each point read gets its
     nearest player's label, or dynamic where a dynamic player is within ``margin_m`` of that
-    (``point_label_margin_m``; :func:`dynslam_jax.clouds.point_labels`), the others -1."""
-    from .clouds import point_labels
+    (``point_label_margin_m``), except on level planes (``level_planes``, where the log has
+    range images: floors and ceilings keep the nearest player's label;
+    :func:`dynslam_jax.clouds.point_labels`), the others -1."""
+    from .clouds import RingLayout, level_points, point_labels
 
     players, ok = read.log.players()
+    images = read.log.images if level_planes and margin_m > 0.0 else None
+    layout = None if images is None else RingLayout(np.asarray(images.elevations_rad), images.cells.shape[2])
     out = []
     for k, (cloud, keep) in enumerate(zip(read.clouds, read.kept)):
         lab = np.full(len(keep), -1, np.int8)
-        lab[keep] = point_labels(cloud, players[k][ok[k]], labels[k][ok[k]], margin_m=margin_m)
+        level = None if images is None else level_points(cloud, images.cells[k], layout)
+        lab[keep] = point_labels(cloud, players[k][ok[k]], labels[k][ok[k]], margin_m=margin_m, level=level)
         out.append(lab)
     return out
 

@@ -19,7 +19,8 @@ if TYPE_CHECKING:
     from .io.ros_read import CloudMessages
 
 __all__ = ["voxel_centroids", "voxel_medoids", "downsample_to", "scan_points", "kiss_icp_poses", "cloud_log", "ring_table",
-           "RingLayout", "ring_layout", "range_image", "range_images", "point_labels"]
+           "RingLayout", "ring_layout", "range_image", "range_images", "point_labels",
+           "level_points"]
 
 
 def _voxel_keys(points: np.ndarray, voxel_m: float, *, shifted: bool = False) -> np.ndarray:
@@ -266,13 +267,17 @@ def range_images(clouds: list[np.ndarray], layout: RingLayout) -> RangeImages:
     return RangeImages(cells, np.asarray(layout.elevations_rad, np.float64))
 
 
-def point_labels(points: np.ndarray, players: np.ndarray, labels: np.ndarray, *, margin_m: float = 0.0) -> np.ndarray:
+def point_labels(points: np.ndarray, players: np.ndarray, labels: np.ndarray, *, margin_m: float = 0.0,
+                 level: np.ndarray | None = None) -> np.ndarray:
     """(m,) int8 label of each point of one cloud (m, 3) from the players' (``players`` (n, 3),
     sensor frame, with ``labels`` (n,); players with label -1 are not used): dynamic where the
     nearest dynamic player is at most ``margin_m`` farther than the nearest static one (0: the
     nearest player's label). Players are sparse (a 1,024 of a street's 14,000 points): a
     walker's head or legs are often nearer a floor or wall player than one of its own, and the
-    margin gives them the mover's label. -1 for every point where no player has a label."""
+    margin gives them the mover's label. ``level`` (m,) bool marks the points on a level plane
+    (a floor, a ceiling: :func:`level_points`); they keep their nearest player's label, so that
+    the floor round a walker's feet stays static. -1 for every point where no player has a
+    label."""
     from scipy.spatial import cKDTree
 
     keep = labels >= 0
@@ -281,13 +286,26 @@ def point_labels(points: np.ndarray, players: np.ndarray, labels: np.ndarray, *,
         return out
     pts, q, lab = np.asarray(points, np.float64), np.asarray(players, np.float64)[keep], labels[keep]
     dyn = lab == 1
+    out[:] = lab[cKDTree(q).query(pts)[1]]
     if margin_m <= 0.0 or dyn.all() or not dyn.any():
-        out[:] = lab[cKDTree(q).query(pts)[1]]
         return out
     d_static = cKDTree(q[~dyn]).query(pts)[0]
     d_dynamic = cKDTree(q[dyn]).query(pts, distance_upper_bound=float(d_static.max()) + margin_m)[0]
-    out[:] = (d_dynamic <= d_static + margin_m).astype(np.int8)
+    wide = (d_dynamic <= d_static + margin_m).astype(np.int8)
+    out[:] = wide if level is None else np.where(level, out, wide)
     return out
+
+
+#: a cell's plane is level (a floor, a ceiling) where its normal is within this of the sensor's
+#: vertical (|n_z| in the sensor frame; about 26 degrees: a lidar mounted level, on a ramp)
+LEVEL_NORMAL_Z = 0.9
+
+
+def level_points(points: np.ndarray, cells: np.ndarray, layout: RingLayout) -> np.ndarray:
+    """(m,) bool: the points of one cloud whose range-image cell (``cells`` (H, W, 8), its
+    :func:`range_image`) is a plane whose normal is within :data:`LEVEL_NORMAL_Z` of vertical."""
+    cell = cells[_rows_of(points, layout.elevations_rad), _columns_of(points, layout.columns)]
+    return (cell[:, 7] > 1.5) & (np.abs(cell[:, 5]) > LEVEL_NORMAL_Z)
 
 
 def kiss_icp_poses(

@@ -53,13 +53,15 @@ HELD = [(f, s) for f in ("lab", "street", "hall") for s in (11, 12, 13)]
 # reads the gap as motion: on the fourth stage's street scenes 26 % of the players on parked
 # cars and bins were dynamic), and the margin by which a dynamic player may be farther than
 # the nearest static one and still give a point its label (sparse players: a walker's points
-# are often nearer a floor player than one of the walker's own). The margin is applied after
+# are often nearer a floor player than one of the walker's own; points on level planes, floors
+# and ceilings, keep their nearest player's label: on the training seeds that halved the floor
+# points the margin of 0.3 m turned dynamic, 0.95 -> 0.60 %, at the same DA). The margin is applied after
 # classification, so the grid classifies once per sampling. Chosen: the best training AA among
 # the points with at most 1 % of the floor, ceiling and wall points dynamic on the training
 # seeds (the issue's target for surfaces), else the best AA.
 GRID = {
     "cloud_sampling": ["voxel", "medoid"],
-    "point_label_margin_m": [0.0, 0.1, 0.2, 0.3, 0.4, 0.5],
+    "point_label_margin_m": [0.0, 0.2, 0.3, 0.4, 0.5, 0.7],
 }
 FIXED = {"window": 30, "delta0_m": 0.03, "init_threshold": 2.0, "smooth_radius_m": 0.3,
          "delta_per_m": 0.01, "delta_per_range": 0.001761, "pair_weight": 0.0064}
@@ -90,11 +92,12 @@ class Case:
         self.surface = np.concatenate(self.scene.surface)
         self._read, self._key, self._players = None, None, {}
 
-    def ours(self, params: Params, *, cached: bool = False) -> tuple[np.ndarray, float]:
+    def ours(self, params: Params, *, cached: bool = False, level_planes: bool = True) -> tuple[np.ndarray, float]:
         """Per-point labels and the seconds from the file to them (the file is read again
         where the reading parameters differ from the last read's). ``cached``: reuse the
         players' labels of an earlier call whose parameters differ only in the point labels'
-        margin (the grid's; the seconds are then not the whole path's)."""
+        margin (the grid's; the seconds are then not the whole path's). ``level_planes``: points
+        on level planes keep their nearest player's label (False: the margin there too)."""
         t0 = time.perf_counter()
         key = (params.association, params.cloud_sampling, params.cloud_players)
         if self._read is None or self._key != key:
@@ -103,7 +106,7 @@ class Case:
         if not (cached and solve in self._players):
             self._players = {solve: classify_cloud_log(self._read.log, params).labels}
         labels = np.concatenate(cloud_point_labels(self._read, self._players[solve],
-                                                   margin_m=params.point_label_margin_m))
+                                                   margin_m=params.point_label_margin_m, level_planes=level_planes))
         return labels, time.perf_counter() - t0
 
 
@@ -189,6 +192,7 @@ def main() -> None:
         ablations = {
             "voxel centroids as players (cloud_sampling='voxel')": dict(cloud_sampling="voxel"),
             "nearest player's label for every point (point_label_margin_m=0)": dict(point_label_margin_m=0.0),
+            "the margin on floors and ceilings too (cloud_point_labels level_planes=False)": "level_planes",
             "point-to-point (association='nearest')": dict(association="nearest"),
             "no scan-to-scan alignment (pose_refinement='odometry')": dict(pose_refinement="odometry"),
             "no energy (solver='threshold': the start labels)": dict(solver="threshold"),
@@ -200,11 +204,11 @@ def main() -> None:
         lines.append(f"| chosen | {mean_aa(agg['ours']):.4f} | {np.nanmean([r['floor_dyn'] for r in agg['ours']]):.4f} | "
                      f"{np.nanmean([r['wall_dyn'] for r in agg['ours']]):.4f} |")
         for name, change in ablations.items():
-            p = params.replace(**change)
+            p = params if change == "level_planes" else params.replace(**change)
             rows = []
             for c in held:
                 c._read = None  # the association decides what is read (candidates or range images)
-                rows.append(scores(c.ours(p)[0], c.truth, c.surface))
+                rows.append(scores(c.ours(p, level_planes=change != "level_planes")[0], c.truth, c.surface))
             lines.append(f"| {name} | {mean_aa(rows):.4f} | {np.nanmean([r['floor_dyn'] for r in rows]):.4f} | "
                          f"{np.nanmean([r['wall_dyn'] for r in rows]):.4f} |")
             print(lines[-1], flush=True)

@@ -8,7 +8,8 @@ import pytest
 from scipy.spatial import cKDTree
 
 from dynslam_jax import CloudLog, InputError, Params, read_labels
-from dynslam_jax.clouds import RingLayout, point_labels, range_image, range_images, ring_layout, ring_table, scan_points
+from dynslam_jax.clouds import (RingLayout, point_labels, range_image, range_images, ring_layout, ring_table, scan_points,
+                                voxel_centroids, voxel_medoids, level_points)
 from dynslam_jax.core.range_image import image_lookup
 from dynslam_jax.io.labels import write_labels
 from dynslam_jax.pipeline import classify_cloud_log
@@ -125,6 +126,68 @@ def test_point_labels_follow_the_nearest_player():
     pts = np.array([[1.0, 0, 0], [9.0, 0, 0], [19.0, 0, 0]])
     np.testing.assert_array_equal(point_labels(pts, players, labels), [0, 1, 1])  # -1 players unused
     np.testing.assert_array_equal(point_labels(pts, players, np.full(3, -1, np.int8)), [-1, -1, -1])
+
+
+def test_point_labels_margin_gives_a_movers_points_its_label():
+    """A point 0.3 m from a static player and 0.5 m from a dynamic one: the nearest player's
+    label is static; within a margin of 0.25 m the mover's; all-static or all-dynamic players
+    give their one label whatever the margin."""
+    players = np.array([[0.0, 0, 0], [0.8, 0, 0], [5.0, 0, 0]])
+    labels = np.array([0, 1, 0], np.int8)
+    pts = np.array([[0.3, 0, 0], [0.1, 0, 0], [4.0, 0, 0]])
+    np.testing.assert_array_equal(point_labels(pts, players, labels), [0, 0, 0])
+    np.testing.assert_array_equal(point_labels(pts, players, labels, margin_m=0.25), [1, 0, 0])
+    # a point on a level plane (a floor round a walker's feet) keeps its nearest player's label
+    level = np.array([True, False, False])
+    np.testing.assert_array_equal(point_labels(pts, players, labels, margin_m=0.25, level=level), [0, 0, 0])
+    np.testing.assert_array_equal(point_labels(pts, players, labels, margin_m=3.5), [1, 1, 1])
+    np.testing.assert_array_equal(point_labels(pts, players, np.zeros(3, np.int8), margin_m=1.0), [0, 0, 0])
+    np.testing.assert_array_equal(point_labels(pts, players, np.ones(3, np.int8), margin_m=1.0), [1, 1, 1])
+
+
+def _corner_cloud(rng, spacing=0.02, noise=0.005):
+    """Points on a floor (z = 0, x in [0, 2]) meeting a wall (x = 0, z in [0, 2]), y in [0, 2]:
+    the junction of two surfaces, as at the foot of every wall, pillar and parked car."""
+    g = np.arange(0.0, 2.0, spacing)
+    a, b = np.meshgrid(g, g, indexing="ij")
+    floor = np.stack([a.ravel(), b.ravel(), np.zeros(a.size)], -1)
+    wall = np.stack([np.zeros(a.size), b.ravel(), a.ravel()], -1)
+    pts = np.concatenate([floor, wall])
+    return pts + rng.normal(0.0, noise, pts.shape)
+
+
+def test_level_points_are_the_floor_and_ceiling():
+    """In a room's range image, the points on the floor and the ceiling are on level planes,
+    those on the walls are not (nor the rings next to a wall: their patch holds a corner)."""
+    cloud = _room_cloud()
+    layout = ring_layout([cloud])
+    level = level_points(cloud, range_image(cloud, layout), layout)
+    z, across = cloud[:, 2], np.hypot(cloud[:, 0], cloud[:, 1])
+    floor, ceiling = np.abs(z + 0.7) < 1e-6, np.abs(z - 2.3) < 1e-6
+    assert level[floor & (across < 6.0)].mean() > 0.95
+    assert level[ceiling & (z / across > np.tan(np.deg2rad(14.0)))].mean() > 0.95  # the top ring, 8.6 m out
+    assert level[~floor & ~ceiling].mean() < 0.02
+
+
+def test_voxel_medoids_lie_on_the_surfaces_where_centroids_float():
+    """Where a floor meets a wall, a voxel holding both has its centroid between them, off
+    every surface (a companion reads the gap as motion); its medoid is a measured point, one
+    per voxel, the nearest to the centroid."""
+    pts = _corner_cloud(np.random.default_rng(0))
+    voxel = 0.3
+    med, cen = voxel_medoids(pts, voxel), voxel_centroids(pts, voxel)
+    assert len(med) == len(cen)
+    assert np.all(cKDTree(pts).query(med)[0] == 0.0)  # measured points
+    assert len(np.unique(np.floor((med - pts.min(axis=0)) / voxel), axis=0)) == len(med)  # one per voxel
+
+    def off_surface(q):
+        return np.minimum(np.abs(q[:, 0]), np.abs(q[:, 2]))  # distance to the nearer of the two planes
+
+    assert off_surface(cen).max() > 0.05  # the junction's centroids float
+    assert off_surface(med).max() < 0.03  # within the noise (5 mm sigma)
+    # the players of a scan drawn with 'medoid' are points of the cloud
+    players, valid = scan_points(pts, 64, 0, seed=1, sampling="medoid")
+    assert valid.all() and np.all(cKDTree(pts).query(players)[0] < 1e-6)
 
 
 def test_point_labels_in_the_labels_file(tmp_path):
