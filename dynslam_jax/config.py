@@ -477,14 +477,18 @@ class Params:
         window (t = 30: +-1.5 s, so that a walker at 0.5 m/s moves farther than the noise), a
         wider gate (1 m: cars move metres), delta0 = 3 cm, a start threshold of 2, a coherence
         radius of 0.3 m (a floor or a body is one surface), a quarter of the 2D pairwise weight
-        (the paper's term spreads a mover's label over the floor and walls it touches) and one
+        (the paper's term spreads a mover's label over the floor and walls it touches), one
         column either side of the point's azimuth (the plane's reach covers the rest; half the
-        time of three). Chosen by ``PYTHONPATH=. python experiments/compare_3d.py`` on the
-        training seeds 1-3 of the lab and street families of ``sim.lidar3d`` (four grid stages,
-        41 points; mean point AA 0.969 there); held back: seeds 11-13 of lab, street and hall
-        (an unseen layout)."""
+        time of three), voxel medoids as players (a voxel centroid where a floor meets a wall
+        or a parked car floats off both, and reads as motion) and a margin of 0.5 m by which a
+        dynamic player may be farther than the nearest static one and still label a point
+        (players are sparse; floors and ceilings keep the nearest player's label). Chosen by
+        ``PYTHONPATH=. python experiments/compare_3d.py`` on the training seeds 1-3 of the lab
+        and street families of ``sim.lidar3d`` (five grid stages; mean point AA
+        0.973 there); held back: seeds 11-13 of lab, street and hall (an unseen layout)."""
         return cls(**{**dict(window=30, delta0_m=0.03, gate_radius_m=1.0, init_threshold=2.0, smooth_radius_m=0.3,
-                             pair_weight=0.0064, search_beams=1), **changes})
+                             pair_weight=0.0064, search_beams=1, cloud_sampling="medoid", point_label_margin_m=0.5),
+                      **changes})
 
     def numeric(self) -> "NumericParams":
         """The numeric parameters as float32 arrays, for the compiled program."""

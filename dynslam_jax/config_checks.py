@@ -29,6 +29,7 @@ def check(params) -> None:
         "devices": params.devices >= 0,
         "cloud_players": params.cloud_players >= 1,
         "cloud_match_factor": params.cloud_match_factor >= 1,
+        "point_label_margin_m": math.isfinite(params.point_label_margin_m) and params.point_label_margin_m >= 0,
         "icp_voxel_m": math.isfinite(params.icp_voxel_m) and params.icp_voxel_m >= 0,
         "gate_radius_m": math.isfinite(params.gate_radius_m) and params.gate_radius_m > 0,
         "delta0_m": math.isfinite(params.delta0_m) and params.delta0_m > 0,

@@ -44,10 +44,12 @@ def bench(rings: int, n_scans: int, tmp: Path) -> dict:
             msgs = read_clouds(src, max_range_m=params.max_range_m, min_range_m=params.min_range_m)
         t["decode"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        log = cloud_log(msgs, n_players=params.cloud_players, match_factor=0, images=False)
+        log = cloud_log(msgs, n_players=params.cloud_players, match_factor=0, images=False,
+                        sampling=params.cloud_sampling)
         t["players"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        log = cloud_log(msgs, n_players=params.cloud_players, match_factor=0, images=True)
+        log = cloud_log(msgs, n_players=params.cloud_players, match_factor=0, images=True,
+                        sampling=params.cloud_sampling)
         t["range images"] = time.perf_counter() - t0 - t["players"]
         t0 = time.perf_counter()
         refine_cloud_poses(log, params)
@@ -58,7 +60,7 @@ def bench(rings: int, n_scans: int, tmp: Path) -> dict:
         read = CloudRead(log=log, topic=msgs.topic, ordinals=msgs.ordinals, frame_id=msgs.frame_id,
                          clouds=msgs.clouds, kept=msgs.kept)
         t0 = time.perf_counter()
-        cloud_point_labels(read, res.labels)
+        cloud_point_labels(read, res.labels, margin_m=params.point_label_margin_m)
         t["point labels"] = time.perf_counter() - t0
     out["stages_s"] = t
     out["total_s"] = sum(t.values())

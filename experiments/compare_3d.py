@@ -7,7 +7,7 @@ and ``street`` (training seeds 1-3: the cloud preset is chosen on them), ``hall`
 never used for choosing: held back whole), and held-back seeds 11-13 of every family.
 
 For every scene: point SA / DA / AA against the motion truth (every input point, its label
-the nearest player's), the dynamic share of floor, ceiling and wall points, and the time from
+from the players', ``cloud_point_labels``), the dynamic share of floor, ceiling and wall points, and the time from
 file to per-point labels (warm: compiled on the first scene). DUFOMap gets the same clouds and
 the same odometry poses; its labels are scored against the motion truth and against the
 transient truth (its own meaning: what is not a permanent part of the world).

@@ -284,7 +284,7 @@ def test_simulate_classify_score_a_3d_scene_per_point(tmp_path):
     res = runner.invoke(app, ["score", str(truth), str(out), "--json"])
     assert res.exit_code == 0, res.output
     points = json.loads(res.output)["points"]
-    assert points["sa"] > 0.95 and points["da"] > 0.75  # measured 0.970 / 0.852
+    assert points["sa"] > 0.95 and points["da"] > 0.75  # measured 0.998 / 0.807
     # a prediction for other clouds is refused with one line naming it
     other = tmp_path / "other.npz"
     write_labels(other, np.zeros((24, 4), np.int8), np.arange(24.0), "{}",

@@ -22,7 +22,7 @@ from dynslam_jax.clouds import downsample_to
 from dynslam_jax.core.features import point_features, window_features
 from dynslam_jax.core.windows import gather_point_windows, gather_windows, window_indices
 from dynslam_jax.io import write_text_log
-from dynslam_jax.batch import read_cloud_log
+from dynslam_jax.batch import cloud_point_labels, read_cloud_log
 from dynslam_jax.io.mcap import cloud_xyz, read_mcap_log, write_mcap_clouds
 from dynslam_jax.io.ros2_msgs import MSGDEFS
 from dynslam_jax.classifier import label_window, static_options
@@ -310,7 +310,7 @@ def test_3d_box_is_dynamic_with_kiss_icp_poses(scene3d, tmp_path):
     # classify writes a PointCloud2 with a label field; with odometry in the file it is used.
     odom = tmp_path / "lidar_odom.mcap"
     write_mcap_clouds(scene3d.clouds, scene3d.stamps, odom, poses=scene3d.poses)
-    with_odom = read_cloud_log(odom, Params(cloud_players=512))
+    with_odom = read_cloud_log(odom, Params.clouds(cloud_players=512))
     assert with_odom.log.pose_source == "odometry"
     np.testing.assert_allclose(with_odom.log.poses, scene3d.poses, atol=1e-9)
     out, npz = tmp_path / "lidar.out.mcap", tmp_path / "lidar.npz"
@@ -325,13 +325,17 @@ def test_3d_box_is_dynamic_with_kiss_icp_poses(scene3d, tmp_path):
     assert used["gate_radius_m"] == Params.clouds().gate_radius_m and used["search_beams"] == Params.clouds().search_beams
     assert used["window"] == 4 and used["delta0_m"] == 0.1 and used["init_threshold"] == Params.clouds().init_threshold
     assert used["smooth_radius_m"] == Params.clouds().smooth_radius_m != Params().smooth_radius_m
-    # every input point has a label, scan by scan, in the input's order: its nearest player's
+    # every input point has a label, scan by scan, in the input's order: from its players'
+    # (the nearest's, or a dynamic one's within the preset's margin off level planes)
     points = written.point_labels
     assert [len(p) for p in points] == [len(c) for c in scene3d.clouds]
+    assert used["point_label_margin_m"] == Params.clouds().point_label_margin_m > 0
+    again = cloud_point_labels(with_odom, written.labels, margin_m=used["point_label_margin_m"])
     players, ok = with_odom.log.players()
     for k in (0, 5):
+        np.testing.assert_array_equal(points[k], again[k])
         nearest = cKDTree(players[k][ok[k]]).query(scene3d.clouds[k])[1]
-        np.testing.assert_array_equal(points[k], written.labels[k][ok[k]][nearest])
+        assert (points[k] >= written.labels[k][ok[k]][nearest]).all()  # the margin only adds dynamic points
     truth_pts = np.concatenate(scene3d.truth)
     lab_pts = np.concatenate(points)
     assert (lab_pts[truth_pts == 1] == 1).mean() > 0.8 and (lab_pts[truth_pts == 0] == 1).mean() < 0.05
