@@ -45,9 +45,8 @@ def voxel_medoids(points: np.ndarray, voxel_m: float) -> np.ndarray:
     surfaces, a floor and the foot of a wall or a car's flank, floats between them, at a
     distance from every surface that any companion reads as motion.)"""
     _, inverse, counts = np.unique(_voxel_keys(points, voxel_m), return_inverse=True, return_counts=True)
-    sums = np.zeros((len(counts), 3))
-    np.add.at(sums, inverse, points)
-    off = points - (sums / counts[:, None])[inverse]
+    centroids = np.stack([np.bincount(inverse, points[:, i], len(counts)) for i in range(3)], axis=-1) / counts[:, None]
+    off = points - centroids[inverse]
     order = np.lexsort((np.einsum("ij,ij->i", off, off), inverse))  # per voxel, the nearest first
     first = np.r_[True, inverse[order][1:] != inverse[order][:-1]]
     return points[order[first]]
@@ -286,13 +285,21 @@ def point_labels(points: np.ndarray, players: np.ndarray, labels: np.ndarray, *,
         return out
     pts, q, lab = np.asarray(points, np.float64), np.asarray(players, np.float64)[keep], labels[keep]
     dyn = lab == 1
-    out[:] = lab[cKDTree(q).query(pts)[1]]
+    d_near, j = cKDTree(q).query(pts)
+    out[:] = lab[j]
     if margin_m <= 0.0 or dyn.all() or not dyn.any():
         return out
-    d_static = cKDTree(q[~dyn]).query(pts)[0]
-    d_dynamic = cKDTree(q[dyn]).query(pts, distance_upper_bound=float(d_static.max()) + margin_m)[0]
-    wide = (d_dynamic <= d_static + margin_m).astype(np.int8)
-    out[:] = wide if level is None else np.where(level, out, wide)
+    # A point whose nearest player j (at d_near) is static can have a dynamic player within
+    # d_near + margin only if j has one within 2 d_near + margin (the triangle inequality):
+    # only those points are looked up among the dynamic players.
+    dynamic = cKDTree(q[dyn])
+    to_dynamic = dynamic.query(q)[0]
+    cand = ~dyn[j] & (to_dynamic[j] <= 2.0 * d_near + margin_m)
+    if level is not None:
+        cand &= ~np.asarray(level, bool)
+    if cand.any():
+        d_dynamic = dynamic.query(pts[cand])[0]
+        out[cand] = (d_dynamic <= d_near[cand] + margin_m).astype(np.int8)
     return out
 
 
