@@ -180,16 +180,18 @@ def classify_file(path: Path, target: Path, params: Params, progress: Callable[[
     phase("writing")
     points = cloud_point_labels(read, result.labels, margin_m=result.params.point_label_margin_m) \
         if kind == "cloud" else None
+    point_maps = cloud_point_labels(read, result.map_labels, margin_m=result.params.point_label_margin_m) \
+        if kind == "cloud" and result.map_labels is not None else None
     if to_mcap:
         if read is not None and suffix == ".mcap":
             write_labelled_copy(path, target, read, result.labels, map_labels=result.map_labels,
-                                params_json=params.to_json(), point_labels=points)
+                                params_json=params.to_json(), point_labels=points, point_map_labels=point_maps)
         else:
             write_mcap_log(log, target, labels=result.labels, map_labels=result.map_labels,
                            range_min_m=params.min_range_m, range_max_m=params.max_range_m, params_json=params.to_json())
     else:
         write_labels(target, result.labels, log.stamps, params.to_json(), map_labels=result.map_labels,
-                     poses=result.poses, point_labels=points)
+                     poses=result.poses, point_labels=points, point_map_labels=point_maps)
     return log, result
 
 

@@ -80,13 +80,15 @@ def label_window(feats: WindowFeatures, valid_ref, num: NumericParams, key, *, s
     return labels.astype(jnp.int8), res.energy, res.iterations, res.status, jnp.sum(feats.player, dtype=jnp.int32)
 
 
-def label_map(m, valid, motion, num: NumericParams, key, *, solver, max_iter, smooth_span, nonempty=False):
+def label_map(m, valid, motion, num: NumericParams, key, *, solver, max_iter, smooth_span, nonempty=False,
+              ordered=True):
     """Map labels (n,) int8 of one scan from its long-horizon matches ``m``
     (:class:`~dynslam_jax.core.permanence.MapMatches`) and window labels ``motion`` (n,) 0/1:
     the map energy (:func:`~dynslam_jax.core.permanence.map_energy_terms`) minimised by
     ``solver`` from its threshold start. Returns labels (1 not permanent, 0 permanent, -1 no
-    return), energy, iterations, status."""
-    terms = map_energy_terms(m.points, valid, long_evidence(m, num), motion, num, span=smooth_span)
+    return), energy, iterations, status. ``ordered``: the beams of one 2D scan; else a cloud's
+    players (coherence by distance)."""
+    terms = map_energy_terms(m.points, valid, long_evidence(m, num), motion, num, span=smooth_span, ordered=ordered)
     x0 = (valid & (terms.h < 0)).astype(jnp.int8)
     d = None
     if METHODS[solver].needs_d:  # k-means clusters the long-horizon distances (map deltas)

@@ -41,8 +41,8 @@ from .core.windows import path_length
 from .log import LaserLog
 from .se2 import between, compose, wrap_angle
 
-__all__ = ["MapPoses", "keyframes", "map_poses", "companion_keyframes", "long_companions", "with_poses", "INLIER_M",
-           "MIN_INLIERS"]
+__all__ = ["MapPoses", "keyframes", "map_poses", "companion_keyframes", "long_companions", "cloud_companions",
+           "with_poses", "INLIER_M", "MIN_INLIERS"]
 
 INLIER_M = 0.05  #: a point within this of the other scan's surface is an inlier of an alignment
 MIN_INLIERS = 0.3  #: an alignment edge is kept when at least this share of the visible points are inliers
@@ -305,6 +305,51 @@ def long_companions(log: LaserLog, poses: np.ndarray, params, *, chunk: int = 25
     when = np.where(out >= 0, log.stamps[np.maximum(out, 0)], np.inf)
     out = np.take_along_axis(out, np.argsort(when, axis=1, kind="stable"), axis=1)
     return out
+
+
+def cloud_companions(points: np.ndarray, valid: np.ndarray, poses: np.ndarray, stamps: np.ndarray, params, *,
+                     chunk: int = 256) -> np.ndarray:
+    """(n_scans, map_companions) int64 scans each scan of a cloud log is compared with for its
+    map labels, in time order (-1: none, last): scans outside its window (more than
+    ``window // 2`` scans away) that have :data:`MIN_VIEW` of a sample of its players within
+    ``map_reach_m``, spread over the whole log by farthest-point sampling in time (the other
+    visits first, then the gaps between them), as :func:`long_companions` picks keyframes.
+
+    Args:
+      points, valid: (n_scans, n, 3) players in their sensor frames and (n_scans, n) validity.
+      poses: (n_scans, 4, 4) sensor poses (the classifier's); stamps (n_scans,) seconds.
+    """
+    n, m = len(poses), params.map_companions
+    out = np.full((n, m), -1, np.int64)
+    if n == 0 or m == 0:
+        return out
+    # a sample of each scan's players in the world frame: the first valid ones of a fixed stride
+    take = np.linspace(0, points.shape[1] - 1, min(points.shape[1], 4 * SAMPLE_BEAMS)).astype(np.int64)
+    world = np.einsum("kij,ksj->ksi", poses[:, :3, :3], points[:, take].astype(np.float64)) + poses[:, None, :3, 3]
+    ok = valid[:, take]
+    pos = poses[:, :3, 3]
+    reach2 = params.map_reach_m ** 2
+    half = params.window // 2
+    chunk = max(1, min(chunk, int(2e7 // (n * len(take)))))  # bounded temporaries (C, n, samples)
+    for start in range(0, n, chunk):
+        stop = min(start + chunk, n)
+        rows = np.arange(start, stop)
+        # share of scan k's samples within reach of scan j's sensor: (C, n)
+        d2 = np.sum((world[start:stop, None, :, :] - pos[None, :, None, :]) ** 2, axis=-1)  # (C, n, S)
+        seen = ((d2 <= reach2) & ok[start:stop, None, :]).sum(axis=-1) / np.maximum(ok[start:stop].sum(axis=-1), 1)[:, None]
+        cand = (seen >= MIN_VIEW) & (np.abs(np.arange(n)[None, :] - rows[:, None]) > half)
+        t = stamps[None, :]
+        gap = np.abs(t - stamps[rows][:, None])
+        r = np.arange(stop - start)
+        for g in range(m):
+            key = np.where(cand, gap, -1.0)
+            best = key.argmax(axis=1)
+            has = key[r, best] >= 0
+            out[start:stop, g] = np.where(has, best, -1)
+            cand[r[has], best[has]] = False
+            gap = np.where(has[:, None], np.minimum(gap, np.abs(t - stamps[best][:, None])), gap)
+    when = np.where(out >= 0, stamps[np.maximum(out, 0)], np.inf)
+    return np.take_along_axis(out, np.argsort(when, axis=1, kind="stable"), axis=1)
 
 
 def with_poses(log: LaserLog, poses: np.ndarray) -> LaserLog:

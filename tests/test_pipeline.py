@@ -113,8 +113,8 @@ def test_numeric_params_are_the_non_static_fields():
     non_static = {name for name, _, static, _ in Params.describe() if not static}
     assert set(NumericParams._fields) <= non_static
     assert set(NUMERIC_UNITS) == set(NumericParams._fields)  # every one has a unit for `sweep --list`
-    # the rest are read by the numpy mapper, never by the compiled classifier
-    mapping = ("icp_", "kiss_", "map_", "grid_")
+    # the rest are read by the numpy mapper or the point labels, never by the compiled classifier
+    mapping = ("icp_", "kiss_", "map_", "grid_", "point_label_")
     assert all(name.startswith(mapping) for name in non_static - set(NumericParams._fields))
 
 

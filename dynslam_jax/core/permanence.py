@@ -54,7 +54,7 @@ import jax
 import jax.numpy as jnp
 
 from ..config import NumericParams
-from .energy import EnergyTerms, band_matrix, scan_neighbour_bands
+from .energy import EnergyTerms, band_matrix, radius_neighbours, scan_neighbour_bands
 from ._materialise import materialise
 from .projective import local_match, own_endpoints, to_companion
 
@@ -196,18 +196,25 @@ def long_evidence(m: MapMatches, num: NumericParams, *, softness: float | None =
     return -jnp.sum(w, axis=0) + best
 
 
-def map_energy_terms(points, valid, evidence, motion, num: NumericParams, *, span: int) -> EnergyTerms:
+def map_energy_terms(points, valid, evidence, motion, num: NumericParams, *, span: int, ordered: bool = True
+                     ) -> EnergyTerms:
     """J and h of one scan's map energy (module docstring).
 
     Args:
-      points: (n, 2) endpoints in the scan's frame; valid: (n,) bool players (the returns).
+      points: (n, 2) endpoints in the scan's frame (or (n, 3) players of a cloud); valid: (n,)
+        bool players (the returns).
       evidence: (n,) :func:`long_evidence`.
       motion: (n,) the window's labels as 0/1 (or P(dynamic) in [0, 1]) of the players.
       span: static, beams apart that can be neighbours (``smooth_span``).
+      ordered: the beams of one ordered 2D scan (neighbours along it); else unordered points
+        (3D: neighbours within ``smooth_radius_m``, as the window energy's).
     """
     h = (jnp.clip(num.map_threshold - evidence, -num.map_field_cap, num.map_field_cap)
          - num.map_motion_weight * motion)
     h = jnp.where(valid, h, 0.0) * MAP_FIELD_SCALE
-    bands = scan_neighbour_bands(points, valid, num.smooth_radius_m, num.smooth_per_range, span)
-    J = (num.map_smooth_weight * MAP_FIELD_SCALE) * band_matrix(bands)
+    if ordered:
+        A = band_matrix(scan_neighbour_bands(points, valid, num.smooth_radius_m, num.smooth_per_range, span))
+    else:
+        A = radius_neighbours(points, valid, num.smooth_radius_m, num.smooth_per_range)
+    J = (num.map_smooth_weight * MAP_FIELD_SCALE) * A
     return EnergyTerms(J=J, h=h.astype(J.dtype), scale=jnp.asarray(MAP_FIELD_SCALE, J.dtype))

@@ -26,17 +26,21 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from .permanence import MapMatches
 from .projective import WindowMatches
 
-__all__ = ["cloud_matches", "image_lookup", "align_to_image"]
+__all__ = ["cloud_matches", "cloud_map_matches", "image_lookup", "align_to_image"]
 
 
 def _candidates(qc: jnp.ndarray, flat: jnp.ndarray, scan, elevations: jnp.ndarray, *, columns: int,
-                search_cols: int):
+                search_cols: int, bracket: bool = False):
     """The companion returns around each point's direction, reduced as they are read: the
     nearest surface (distance, its foot point, its normal and whether it is a plane), the
-    range of the nearest return around the direction, and whether the direction lies within
-    the rings. (See :func:`image_lookup` for the arguments.)"""
+    range of the nearest return around the direction (the nearest ring, the column and one
+    either side; ``bracket``: and the ring on the other side of the direction's elevation, 0
+    where there is none, so that the range is beyond the point only where the rings above and
+    below it both pass it), and whether the direction lies within the rings. (See
+    :func:`image_lookup` for the arguments.)"""
     H, W = elevations.shape[0], columns
     rho = jnp.sqrt(jnp.sum(qc * qc, axis=-1))
     el = jnp.arcsin(jnp.clip(qc[:, 2] / jnp.maximum(rho, 1e-9), -1.0, 1.0))
@@ -49,6 +53,7 @@ def _candidates(qc: jnp.ndarray, flat: jnp.ndarray, scan, elevations: jnp.ndarra
     in_fov = (el >= elevations[0] - 0.5 * gap_lo) & (el <= elevations[-1] + 0.5 * gap_hi)
     col = jnp.floor((az + jnp.pi) * (W / (2 * jnp.pi)) + 0.5).astype(jnp.int32) % W
     base = scan * (H * W)
+    side = jnp.where(el >= elevations[jnp.clip(row, 0, H - 1)], 1, -1)  # the other ring bracketing el
     best = jnp.full(rho.shape, jnp.inf, qc.dtype)
     foot = jnp.zeros_like(qc)
     normal = jnp.zeros_like(qc)
@@ -75,6 +80,9 @@ def _candidates(qc: jnp.ndarray, flat: jnp.ndarray, scan, elevations: jnp.ndarra
             plane = jnp.where(take, is_plane, plane)
             if di == 0 and abs(dj) <= 1:
                 near = jnp.minimum(near, jnp.where(ok, jnp.sqrt(jnp.sum(p * p, axis=-1)), jnp.inf))
+            elif bracket and abs(dj) <= 1:
+                there = jnp.where(r_ok, jnp.where(ok, jnp.sqrt(jnp.sum(p * p, axis=-1)), jnp.inf), 0.0)
+                near = jnp.where(side == di, jnp.minimum(near, there), near)
     return best, foot, normal, plane, near, rho, in_fov
 
 
@@ -172,3 +180,40 @@ def cloud_matches(q: jnp.ndarray, q_valid: jnp.ndarray, flat: jnp.ndarray, scans
     # the rotation angle of each companion relative to the reference
     cos = jnp.clip(0.5 * (rel[:, 0, 0] + rel[:, 1, 1] + rel[:, 2, 2] - 1.0), -1.0, 1.0)
     return WindowMatches(dist, visible & q_valid[None, :], jnp.arccos(cos), q)
+
+
+def cloud_map_matches(q: jnp.ndarray, q_valid: jnp.ndarray, flat: jnp.ndarray, scans: jnp.ndarray, rel: jnp.ndarray,
+                      present: jnp.ndarray, elevations: jnp.ndarray, reach_m, *, columns: int, search_cols: int,
+                      occlusion_margin_m) -> MapMatches:
+    """The long-horizon association of one 3D scan's players with its M companions' range
+    images: the :class:`~dynslam_jax.core.permanence.MapMatches` of the 2D map pass, so the
+    evidence, the map energy and the solvers are the same.
+
+    For a player p and companion a (p expressed in a's frame, looked up as
+    :func:`image_lookup` does): ``dist`` (and ``point_dist``) the distance to a's nearest
+    surface around p's direction (point-to-plane on planes); ``beyond`` how far a's nearest
+    return around that direction lies past p (0 where a has none there: no return says
+    nothing); ``observed`` where p is in a's rings, within ``reach_m`` of it and not behind a
+    return with no surface near p. A companion whose rays there end past p with no surface near
+    it saw through p's place. There is no grazing test (``facing`` 1): a ray towards a point of a
+    surface meets that surface.
+
+    Args:
+      q: (n, 3) players in the scan's sensor frame; q_valid (n,) bool.
+      flat: (L * H * W, 8) range images of L scans; scans (M,) int32 the companions among them.
+      rel: (M, 4, 4) transforms from the scan's frame to each companion's; present (M,) bool.
+      elevations: (H,) ring elevations; reach_m: () farthest range a companion judges at.
+    """
+    qc = jnp.einsum("mij,nj->mni", rel[:, :3, :3], q) + rel[:, None, :3, 3]
+
+    def one(qc_a, scan, here):
+        best, _, _, _, near, rho, in_fov = _candidates(qc_a, flat, scan, elevations, columns=columns,
+                                                       search_cols=search_cols, bracket=True)
+        occluded = (near < rho - occlusion_margin_m) & (best > occlusion_margin_m)
+        observed = here & q_valid & in_fov & ~occluded & (rho <= reach_m)
+        beyond = jnp.where(jnp.isfinite(near), near - rho, 0.0)
+        return best, beyond, observed, rho
+
+    dist, beyond, observed, rho = jax.vmap(one)(qc, scans, present)
+    return MapMatches(dist=dist, point_dist=dist, beyond=beyond, observed=observed, rho=rho,
+                      turn=jnp.zeros(scans.shape, q.dtype), facing=jnp.ones_like(dist), points=q)

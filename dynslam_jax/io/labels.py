@@ -9,7 +9,8 @@ For a point-cloud log, ``labels`` (and ``map_labels``) are the players' (n_scans
 every input point has a label too, ragged: ``point_labels`` int8 (total points,), the points of
 each input cloud in their order (-1: a point that was not read -- NaN, or outside the range
 limits), and ``point_offsets`` int64 (n_scans + 1,), scan k's points being
-``point_labels[point_offsets[k]:point_offsets[k + 1]]``.
+``point_labels[point_offsets[k]:point_offsets[k + 1]]``; with map labels, ``point_map_labels`` int8
+(total points,) with the same offsets.
 A file without ``map_labels``, ``poses`` or point labels (map labels off, 2D, an older version)
 reads with None.
 """
@@ -39,6 +40,7 @@ class LabelsFile(NamedTuple):
     map_labels: np.ndarray | None = None  # (n_scans, n_beams) int8, or None where the file has none
     poses: np.ndarray | None = None  # (n_scans, 3) float64 laser poses of the labels' frame, or None
     point_labels: list | None = None  # clouds: per scan (m_k,) int8 labels of every input point, or None
+    point_map_labels: list | None = None  # clouds: per scan (m_k,) int8 map labels of every input point, or None
 
 
 def _check_labels(labels: np.ndarray, name: str) -> None:
@@ -50,9 +52,9 @@ def _check_labels(labels: np.ndarray, name: str) -> None:
 
 def write_labels(path: str | Path, labels: np.ndarray, stamps: np.ndarray, params_json: str,
                  map_labels: np.ndarray | None = None, poses: np.ndarray | None = None,
-                 point_labels: list | None = None) -> None:
-    """Write the labels file atomically (with ``map_labels``, ``poses`` and ``point_labels``,
-    per scan (m_k,) int8, where given)."""
+                 point_labels: list | None = None, point_map_labels: list | None = None) -> None:
+    """Write the labels file atomically (with ``map_labels``, ``poses``, ``point_labels`` and
+    ``point_map_labels``, per scan (m_k,) int8 each, where given)."""
     labels = np.asarray(labels)
     _check_labels(labels, "labels")
     extra = {}
@@ -76,6 +78,14 @@ def write_labels(path: str | Path, labels: np.ndarray, stamps: np.ndarray, param
             raise InputError("point_labels must be 0, 1 or -1")
         extra["point_labels"] = values
         extra["point_offsets"] = np.concatenate([[0], np.cumsum([np.size(p) for p in point_labels])]).astype(np.int64)
+    if point_map_labels is not None:
+        if point_labels is None or [np.size(p) for p in point_map_labels] != [np.size(p) for p in point_labels]:
+            raise InputError("point_map_labels must have point_labels' sizes, scan by scan")
+        values = np.concatenate([np.asarray(p, np.int8).ravel() for p in point_map_labels]) if point_map_labels else \
+            np.zeros(0, np.int8)
+        if not np.isin(values, (STATIC, DYNAMIC, NO_RETURN)).all():
+            raise InputError("point_map_labels must be 0, 1 or -1")
+        extra["point_map_labels"] = values
     with atomic_path(path, suffix=".npz") as tmp:
         np.savez_compressed(
             tmp,
@@ -119,6 +129,7 @@ def read_labels(path: str | Path) -> LabelsFile:
                 raise InputError(f"{path}: {'point_labels' if has[0] else 'point_offsets'} without "
                                  f"{'point_offsets' if has[0] else 'point_labels'}; {expected}")
             ragged = (data["point_labels"], data["point_offsets"]) if has[0] else None
+            point_map = data["point_map_labels"] if "point_map_labels" in data.files else None
     except InputError:
         raise
     except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error, KeyError,
@@ -159,6 +170,13 @@ def read_labels(path: str | Path) -> LabelsFile:
                              f"to the total; found {values.dtype} {values.shape} and {offsets.dtype} {offsets.shape}")
         _check_values(path, values, "a point label", "0 static, 1 dynamic or -1 not read")
         points = np.split(values, offsets[1:-1])
+    point_maps = None
+    if point_map is not None:
+        if ragged is None or point_map.dtype != np.int8 or point_map.shape != ragged[0].shape:
+            raise InputError(f"{path}: point_map_labels must be int8 of point_labels' shape; found {point_map.dtype} "
+                             f"{point_map.shape}")
+        _check_values(path, point_map, "a point map label", "0 permanent, 1 not permanent or -1 not read")
+        point_maps = np.split(point_map, ragged[1][1:-1])
     if stamps.dtype.kind not in "fiu" or not np.all(np.isfinite(stamps)):
         raise InputError(f"{path}: stamps must be finite numbers")
     try:
@@ -168,4 +186,4 @@ def read_labels(path: str | Path) -> LabelsFile:
     if not isinstance(meta, dict):
         raise InputError(f"{path}: params must be a JSON object of parameter names and values")
     return LabelsFile(labels, stamps.astype(np.float64), meta, map_labels,
-                      None if poses is None else poses.astype(np.float64), points)
+                      None if poses is None else poses.astype(np.float64), points, point_maps)

@@ -177,13 +177,19 @@ def _labelled_scans(msg, *label_rows: np.ndarray) -> list[dict]:
     return out
 
 
-def _labelled_cloud(msg, points: np.ndarray, labels: np.ndarray) -> dict:
-    """A PointCloud2 of ``points`` (n, 3) float32 with an int8 ``label`` field (16-byte points);
-    dense unless a point is NaN or infinite."""
-    rec = np.zeros(len(points), np.dtype({"names": ["x", "y", "z", "label"], "formats": ["<f4", "<f4", "<f4", "i1"], "offsets": [0, 4, 8, 12], "itemsize": 16}))
+def _labelled_cloud(msg, points: np.ndarray, labels: np.ndarray, map_labels: np.ndarray | None = None) -> dict:
+    """A PointCloud2 of ``points`` (n, 3) float32 with an int8 ``label`` field (16-byte points),
+    and an int8 ``map_label`` field after it with ``map_labels``; dense unless a point is NaN or
+    infinite."""
+    names, formats, offsets = ["x", "y", "z", "label"], ["<f4", "<f4", "<f4", "i1"], [0, 4, 8, 12]
+    if map_labels is not None:
+        names, formats, offsets = names + ["map_label"], formats + ["i1"], offsets + [13]
+    rec = np.zeros(len(points), np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": 16}))
     rec["x"], rec["y"], rec["z"], rec["label"] = points[:, 0], points[:, 1], points[:, 2], labels
+    if map_labels is not None:
+        rec["map_label"] = map_labels
     fields = [{"name": n, "offset": o, "datatype": 7, "count": 1} for n, o in (("x", 0), ("y", 4), ("z", 8))]
-    fields.append({"name": "label", "offset": 12, "datatype": 1, "count": 1})
+    fields += [{"name": n, "offset": o, "datatype": 1, "count": 1} for n, o in zip(names[3:], offsets[3:])]
     return {
         "header": _as_dict(msg.header), "height": 1, "width": len(points), "fields": fields,
         "is_bigendian": False, "point_step": 16, "row_step": 16 * len(points),
@@ -200,6 +206,7 @@ def write_labelled_copy(
     map_labels: np.ndarray | None = None,
     params_json: str | None = None,
     point_labels: list | None = None,
+    point_map_labels: list | None = None,
 ) -> None:
     """Copy the MCAP ``src`` to ``dst`` message by message (log-time order, every schema,
     channel, attachment and metadata record) and add the labels.
@@ -211,7 +218,8 @@ def write_labelled_copy(
     :class:`CloudRead`, labels (n_scans, n_players)): a PointCloud2 on ``<topic>/labelled``
     with a ``label`` field (0 static, 1 dynamic): every point of the input cloud in its order
     with ``point_labels`` (per scan (m_all,) int8, -1 for points not read), or without them
-    the players only.
+    the players only; with map labels (``point_map_labels`` for every point, ``map_labels`` for
+    the players) a ``map_label`` field too.
     """
     from mcap_ros2._dynamic import serialize_dynamic
 
@@ -262,10 +270,12 @@ def write_labelled_copy(
             with message_fields(src, channel.topic, message.log_time):
                 if is_cloud and point_labels is not None:
                     every = cloud_xyz(msg, src, every=True).astype(np.float32)
-                    extra = [_labelled_cloud(msg, every, point_labels[k])]
+                    extra = [_labelled_cloud(msg, every, point_labels[k],
+                                             None if point_map_labels is None else point_map_labels[k])]
                 elif is_cloud:
                     pts, ok = read.log.players()
-                    extra = [_labelled_cloud(msg, pts[k][ok[k]], labels[k][ok[k]])]
+                    extra = [_labelled_cloud(msg, pts[k][ok[k]], labels[k][ok[k]],
+                                             None if map_labels is None else map_labels[k][ok[k]])]
                 else:
                     extra = _labelled_scans(msg, labels[k], *(() if map_labels is None else (map_labels[k],)))
             for cid, m in zip(out, extra):
