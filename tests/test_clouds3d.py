@@ -312,3 +312,49 @@ def test_scan_to_scan_alignment_undoes_odometry_drift(floor_scene):
     raw = classify_cloud_log(bad, params.replace(pose_refinement="odometry")).labels
     assert (refined[static] == 1).mean() < 0.02
     assert (raw[static] == 1).mean() > 0.1
+
+
+@pytest.fixture(scope="module")
+def lab_with_map_labels(tmp_path_factory):
+    """A generated 16-ring lab (40 scans, odometry poses) classified with map labels on."""
+    from dynslam_jax.batch import read_cloud_log
+    from dynslam_jax.sim.lidar3d import ring_scene, write_ring_scene_mcap
+
+    scene = ring_scene("lab", 11, n_scans=40)
+    path = tmp_path_factory.mktemp("lab3d") / "lab.mcap"
+    write_ring_scene_mcap(scene, path, poses="odom")
+    params = Params.clouds(cloud_players=512, window=12, map_labels=True)
+    read = read_cloud_log(path, params)
+    res = classify_cloud_log(read.log, params)
+    pts, ok = read.log.players()
+    nearest = [cKDTree(scene.clouds[k]).query(pts[k])[1] for k in range(read.log.n_scans)]
+
+    def of_players(per_point):
+        return np.stack([np.where(ok[k], per_point[k][nearest[k]], -1) for k in range(read.log.n_scans)])
+
+    return res, of_players(scene.transient), of_players(scene.surface), of_players(scene.truth)
+
+
+def test_cloud_map_labels_catch_what_stands_and_leaves(lab_with_map_labels):
+    """The person who stands for most of the log and then walks away is not moving while it
+    stands (the window labels call it static) but other times of the log see through where it
+    stood: the map labels call it not permanent (measured 0.96 of its players; the window
+    labels 0), and keep the permanent world permanent (0.993). (Without the long-horizon
+    evidence -- map_threshold 100, far above any companion count -- none of the standing
+    person's players is caught and the first assertion fails.)"""
+    from dynslam_jax.sim.lidar3d import STANDING
+
+    res, transient, surface, truth = lab_with_map_labels
+    assert res.map_labels is not None and res.map_labels.shape == res.labels.shape
+    standing = (surface == STANDING) & (truth == 0) & (transient == 1)  # standing still, not permanent
+    assert standing.sum() > 50
+    assert (res.map_labels[standing] == 1).mean() > 0.6
+    assert (res.labels[standing] == 1).mean() < 0.3
+    permanent = (transient == 0) & (res.labels >= 0)
+    assert (res.map_labels[permanent] == 0).mean() > 0.95
+    moving = (truth == 1) & (res.labels == 1)
+    assert (res.map_labels[moving] == 1).mean() > 0.9  # what moves now is not permanent either
+
+
+def test_cloud_map_labels_off_by_default_for_clouds():
+    assert Params.clouds().map_labels is False and Params().map_labels is True
