@@ -281,6 +281,17 @@ def test_simulate_classify_score_a_3d_scene_per_point(tmp_path):
     assert res.exit_code == 0, res.output
     assert "preset 'clouds'" in res.output
     assert [len(a) for a in read_labels(out).point_labels] == [len(a) for a in t.point_labels]
+    assert read_labels(out).point_map_labels is None  # map labels are off for clouds by default
+    # with --map-labels the file holds every point's map label too, scan by scan
+    mapped = tmp_path / "lab.map.npz"
+    res = runner.invoke(app, ["classify", str(log), "-o", str(mapped), "-q", "--cloud-players", "512", "--window", "12",
+                              "--map-labels"])
+    assert res.exit_code == 0, res.output
+    m = read_labels(mapped)
+    assert m.map_labels is not None and m.map_labels.shape == m.labels.shape
+    assert [len(a) for a in m.point_map_labels] == [len(a) for a in t.point_labels]
+    assert set(np.unique(np.concatenate(m.point_map_labels))) <= {-1, 0, 1}
+    np.testing.assert_array_equal(np.concatenate(m.point_labels), np.concatenate(read_labels(out).point_labels))
     res = runner.invoke(app, ["score", str(truth), str(out), "--json"])
     assert res.exit_code == 0, res.output
     points = json.loads(res.output)["points"]
@@ -358,3 +369,21 @@ def test_cloud_map_labels_catch_what_stands_and_leaves(lab_with_map_labels):
 
 def test_cloud_map_labels_off_by_default_for_clouds():
     assert Params.clouds().map_labels is False and Params().map_labels is True
+
+
+def test_labelled_cloud_carries_map_labels():
+    """The labelled PointCloud2 gets a map_label field after label where map labels exist."""
+    from types import SimpleNamespace
+
+    from dynslam_jax.io.mcap_write import _labelled_cloud
+
+    header = SimpleNamespace(stamp=SimpleNamespace(sec=0, nanosec=0), frame_id="lidar")
+    pts = np.array([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]], np.float32)
+    plain = _labelled_cloud(SimpleNamespace(header=header), pts, np.array([0, 1], np.int8))
+    assert [f["name"] for f in plain["fields"]] == ["x", "y", "z", "label"]
+    both = _labelled_cloud(SimpleNamespace(header=header), pts, np.array([0, 1], np.int8), np.array([1, 1], np.int8))
+    assert [f["name"] for f in both["fields"]] == ["x", "y", "z", "label", "map_label"]
+    rec = np.frombuffer(both["data"], np.dtype({"names": ["label", "map_label"], "formats": ["i1", "i1"],
+                                                 "offsets": [12, 13], "itemsize": 16}))
+    np.testing.assert_array_equal(rec["label"], [0, 1])
+    np.testing.assert_array_equal(rec["map_label"], [1, 1])
