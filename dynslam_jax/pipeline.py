@@ -16,7 +16,8 @@ from . import executables
 from .config import NumericParams, Params
 from .core.features import point_features
 from .core.projective import match_features
-from .core.range_image import align_to_image, cloud_map_matches, cloud_matches
+from .cloud_map import classify_cloud_map_windows, cloud_map_pass
+from .core.range_image import align_to_image, cloud_matches
 from .core.permanence import map_matches
 from .core.windows import (CloudWindowBatch, MapBatch, PointWindowBatch, WindowBatch, gather_cloud_windows,
                            gather_map_windows, gather_point_windows, gather_windows, turn_per_scan, window_indices)
@@ -30,7 +31,7 @@ from .solvers.methods import METHODS
 __all__ = [
     "Classification", "classify", "classify_log", "classify_cloud_log",
     "classify_windows", "classify_windows_sweep", "classify_point_windows", "classify_log_sweep",
-    "classify_cloud_windows", "refine_cloud_poses", "SweepClassification", "chunk_for", "grid_chunk_for", "window_bytes", "window_mesh",
+    "classify_cloud_windows", "refine_cloud_poses", "cloud_map_pass", "classify_cloud_map_windows", "SweepClassification", "chunk_for", "grid_chunk_for", "window_bytes", "window_mesh",
     "WindowEvidence", "window_evidence", "classify_map_windows", "map_pass", "map_reach",
     "check_length", "check_log",
 ]
@@ -205,71 +206,6 @@ def _align_pairs(q, q_valid, scans, T0, slab, elevations, kernel_m, gate_m, *, c
     return jax.vmap(lambda a, b, c, d: align_to_image(a, b, slab, c, d, elevations, columns=columns,
                                                       search_cols=search_cols, iterations=iterations,
                                                       kernel_m=kernel_m, gate_m=gate_m))(q, q_valid, scans, T0)
-
-
-@partial(jax.jit, static_argnames=("columns", "search_cols", "solver", "max_iter", "smooth_span"))
-def classify_cloud_map_windows(q, q_valid, scans, rel, present, motion, slab, elevations, reach_m, num: NumericParams,
-                               keys, *, columns, search_cols, solver, max_iter, smooth_span):
-    """Map labels of a batch of C cloud scans: each scan's players (q (C, n, 3), q_valid) against
-    its M long-horizon companions' range images in ``slab`` (``scans`` (C, M) int32 into it,
-    ``rel`` (C, M, 4, 4) transforms to them, ``present`` (C, M)), the window labels ``motion``
-    (C, n) 0/1: :func:`~dynslam_jax.core.range_image.cloud_map_matches`, then the 2D map
-    energy and solver (:func:`~dynslam_jax.classifier.label_map`, coherence by distance).
-    Returns labels (C, n) int8, energy (C,), iterations (C,), status (C,)."""
-    def one(q, v, sc, r, pr, mo, key):
-        m = cloud_map_matches(q, v, slab, sc, r, pr, elevations, reach_m, columns=columns, search_cols=search_cols,
-                              occlusion_margin_m=num.occlusion_margin_m)
-        return label_map(m, v, mo, num, key, solver=solver, max_iter=max_iter, smooth_span=smooth_span, ordered=False)
-
-    return jax.vmap(one)(q, q_valid, scans, rel, present, motion, keys)
-
-
-def cloud_map_pass(log: CloudLog, labels: np.ndarray, params: Params, *, chunk: int = 8, seed: int = 0,
-                   progress: Callable[[int, int], None] | None = None) -> np.ndarray:
-    """(n_scans, n_players) int8 map labels of a cloud log (its poses the classifier's, refined
-    scan to scan) given its window ``labels``: each scan against up to ``map_companions`` scans
-    of the whole log outside its window (:func:`~dynslam_jax.horizon.cloud_companions`), in
-    batches of ``chunk`` scans whose companions' range images travel as one slab."""
-    from .horizon import cloud_companions
-
-    players, valid = log.players()
-    comp = cloud_companions(players, valid, log.poses, log.stamps, params)
-    cells = log.images.cells
-    S, M = comp.shape
-    chunk = max(1, min(chunk, S))
-    slots = min(S, chunk * M) if M else 1
-    elev = jnp.asarray(log.images.elevations_rad, jnp.float32)
-    reach = np.float32(params.map_reach_m)
-    num, opts = params.numeric(), map_options(params)
-    search = opts.pop("search_beams")
-    motion = (labels == 1).astype(np.float32)
-    keys = jax.random.split(jax.random.PRNGKey(seed + 2), S)
-    out = np.full((S, players.shape[1]), -1, np.int8)
-    eye = np.eye(4)
-    for start in range(0, S, chunk):
-        stop = min(start + chunk, S)
-        idx = np.arange(start, stop)
-        c = comp[idx]
-        uniq = np.unique(c[c >= 0])
-        slab = np.zeros((slots,) + cells.shape[1:], np.float32)
-        slab[:len(uniq)] = cells[uniq]
-        present = c >= 0
-        scans = np.where(present, np.searchsorted(uniq, np.maximum(c, 0)), 0).astype(np.int32)
-        to = np.where(present[..., None, None], log.poses[np.maximum(c, 0)], eye)
-        rel = (np.linalg.inv(to) @ log.poses[idx][:, None]).astype(np.float32)
-        pad = chunk - len(idx)
-
-        def padded(a):
-            return np.concatenate([a, np.zeros((pad,) + a.shape[1:], a.dtype)]) if pad else a
-
-        res = classify_cloud_map_windows(
-            padded(players[idx].astype(np.float32)), padded(valid[idx] & (labels[idx] >= 0)), padded(scans),
-            padded(rel), padded(present), padded(motion[idx]), slab.reshape(-1, 8), elev, reach, num,
-            padded(np.asarray(keys[start:stop])), columns=cells.shape[2], search_cols=search, **opts)
-        out[idx] = np.asarray(res[0])[: len(idx)]
-        if progress is not None:
-            progress(stop, S)
-    return out
 
 
 def refine_cloud_poses(log: CloudLog, params: Params, *, chunk: int = 64) -> np.ndarray:

@@ -3,7 +3,7 @@ beside the window labels and DUFOMap (whose meaning this is), all scored against
 simulator's transient truth (1 on every mover and on the person who stands and then leaves,
 whether or not it moves at that instant).
 
-The map pass of a cloud log (``pipeline.cloud_map_pass``) is the 2D one on range images: each
+The map pass of a cloud log (``cloud_map.cloud_map_pass``) is the 2D one on range images: each
 scan's players against up to ``map_companions`` scans of the whole log outside its window,
 seen through or hit (``core.range_image.cloud_map_matches``), the same long-horizon evidence,
 map energy and solver. The one number chosen here is its start threshold ``map_threshold``
