@@ -292,6 +292,13 @@ def test_simulate_classify_score_a_3d_scene_per_point(tmp_path):
     assert [len(a) for a in m.point_map_labels] == [len(a) for a in t.point_labels]
     assert set(np.unique(np.concatenate(m.point_map_labels))) <= {-1, 0, 1}
     np.testing.assert_array_equal(np.concatenate(m.point_labels), np.concatenate(read_labels(out).point_labels))
+    assert [len(a) for a in t.point_map_labels] == [len(a) for a in t.point_labels]  # the transient truth
+    res = runner.invoke(app, ["score", str(truth), str(mapped), "--json"])
+    assert res.exit_code == 0, res.output
+    scored = json.loads(res.output)
+    assert scored["point_map_labels"]["n_dynamic"] == int((np.concatenate(t.point_map_labels) == 1).sum())
+    assert scored["point_map_labels"]["aa"] > 0.8  # measured 0.966
+    assert "point_map_labels" not in json.loads(runner.invoke(app, ["score", str(truth), str(out), "--json"]).output)
     res = runner.invoke(app, ["score", str(truth), str(out), "--json"])
     assert res.exit_code == 0, res.output
     points = json.loads(res.output)["points"]

@@ -204,8 +204,16 @@ def score(
             raise DynslamError(f"{pred}: point labels of {len(counts[1])} clouds do not match the truth "
                                f"{truth} ({len(counts[0])} clouds); expected the same points per cloud")
         s = score_labels(np.concatenate(t.point_labels)[None], np.concatenate(p.point_labels)[None])
-        typer.echo(json.dumps({"points": s.to_dict()}, sort_keys=True) if as_json
-                   else "point labels (every point of every cloud)\n" + format_scores(s))
+        m = None
+        if t.point_map_labels is not None and p.point_map_labels is not None:  # classified with --map-labels
+            m = score_labels(np.concatenate(t.point_map_labels)[None], np.concatenate(p.point_map_labels)[None])
+        if as_json:
+            typer.echo(json.dumps({"points": s.to_dict(), **({"point_map_labels": m.to_dict()} if m else {})},
+                                  sort_keys=True))
+        else:
+            typer.echo("point labels (every point of every cloud)\n" + format_scores(s))
+            if m is not None:
+                typer.echo("\npoint map labels (not a permanent part of the world)\n" + format_scores(m))
         return
     if t.labels.shape != p.labels.shape:
         raise DynslamError(

@@ -62,17 +62,23 @@ def write_ring_scene(scene, directory: str | Path, stem: str, description: dict)
     """Write a ring-lidar scene (:class:`~dynslam_jax.sim.lidar3d.RingScene`) under
     ``directory`` as ``stem.mcap`` (PointCloud2 on /points, the drifting odometry on /odom) and
     ``stem.truth.npz`` (labels contract: ``point_labels`` the per-point motion truth, each
-    cloud's points in order; ``labels`` the same, one row per cloud padded with -1), both or
-    neither. Returns the paths by kind ('log', 'truth')."""
+    cloud's points in order, and ``point_map_labels`` the transient truth, 1 on every object that
+    is not a permanent part of the world; ``labels`` and ``map_labels`` the same, one row per
+    cloud padded with -1), both or neither. Returns the paths by kind ('log', 'truth')."""
     from .lidar3d import write_ring_scene_mcap
 
     paths = {k: v for k, v in scene_paths(directory, stem, ".mcap").items() if k != "poses"}
     width = max(len(c) for c in scene.clouds)
-    padded = np.full((len(scene.clouds), width), -1, np.int8)
-    for k, t in enumerate(scene.truth):
-        padded[k, :len(t)] = t
+
+    def padded(rows):
+        out = np.full((len(scene.clouds), width), -1, np.int8)
+        for k, t in enumerate(rows):
+            out[k, :len(t)] = t
+        return out
+
     with all_or_nothing(directory):
         write_ring_scene_mcap(scene, paths["log"], poses="odom")
-        write_labels(paths["truth"], padded, scene.stamps, json.dumps(description, sort_keys=True),
-                     point_labels=scene.truth)
+        write_labels(paths["truth"], padded(scene.truth), scene.stamps, json.dumps(description, sort_keys=True),
+                     map_labels=padded(scene.transient), point_labels=scene.truth,
+                     point_map_labels=scene.transient)
     return paths
