@@ -289,22 +289,35 @@ def long_companions(log: LaserLog, poses: np.ndarray, params, *, chunk: int = 25
         score[ci, ki] = _seen_share(world[start + ci], ok[start + ci], kpose[ki], fov, params.map_reach_m)
         own = kf[None, :] == np.arange(start, stop)[:, None]
         cand = (score >= MIN_VIEW) & ~own
-        # farthest-point sampling in time: each pick the candidate farthest in time from the scan
-        # itself and from the picks so far (the other visits first, then the gaps between them)
-        t_kf = log.stamps[kf][None, :]
-        gap = np.abs(t_kf - log.stamps[start:stop, None])
-        rows = np.arange(stop - start)
-        for g in range(m):
-            key = np.where(cand, gap, -1.0)
-            best = key.argmax(axis=1)
-            has = key[rows, best] >= 0
-            out[start:stop, g] = np.where(has, kf[best], -1)
-            cand[rows[has], best[has]] = False
-            gap = np.where(has[:, None], np.minimum(gap, np.abs(t_kf - t_kf[0, best][:, None])), gap)
-    # in time order, the missing ones last (the map evidence reads the companions as a time series)
-    when = np.where(out >= 0, log.stamps[np.maximum(out, 0)], np.inf)
-    out = np.take_along_axis(out, np.argsort(when, axis=1, kind="stable"), axis=1)
+        picks = _farthest_in_time(cand, log.stamps[kf], log.stamps[start:stop], m)
+        out[start:stop] = np.where(picks >= 0, kf[np.maximum(picks, 0)], -1)
+    return _in_time_order(out, log.stamps)
+
+
+def _farthest_in_time(cand: np.ndarray, t_cand: np.ndarray, t_rows: np.ndarray, m: int) -> np.ndarray:
+    """(C, m) indices into the candidates (-1: none left) picked for each of C scans by
+    farthest-point sampling in time: each pick the candidate (``cand`` (C, K) bool, at times
+    ``t_cand`` (K,)) farthest in time from the scan itself (``t_rows`` (C,)) and from the picks
+    so far -- the other visits first, then the gaps between them. ``cand`` is consumed."""
+    out = np.full((len(t_rows), m), -1, np.int64)
+    t = t_cand[None, :]
+    gap = np.abs(t - t_rows[:, None])
+    rows = np.arange(len(t_rows))
+    for g in range(m):
+        key = np.where(cand, gap, -1.0)
+        best = key.argmax(axis=1)
+        has = key[rows, best] >= 0
+        out[:, g] = np.where(has, best, -1)
+        cand[rows[has], best[has]] = False
+        gap = np.where(has[:, None], np.minimum(gap, np.abs(t - t_cand[best][:, None])), gap)
     return out
+
+
+def _in_time_order(out: np.ndarray, stamps: np.ndarray) -> np.ndarray:
+    """Each row of scan indices ``out`` (-1 padding) in time order, the missing ones last (the map
+    evidence reads the companions as a time series)."""
+    when = np.where(out >= 0, stamps[np.maximum(out, 0)], np.inf)
+    return np.take_along_axis(out, np.argsort(when, axis=1, kind="stable"), axis=1)
 
 
 def cloud_companions(points: np.ndarray, valid: np.ndarray, poses: np.ndarray, stamps: np.ndarray, params, *,
@@ -338,18 +351,8 @@ def cloud_companions(points: np.ndarray, valid: np.ndarray, poses: np.ndarray, s
         d2 = np.sum((world[start:stop, None, :, :] - pos[None, :, None, :]) ** 2, axis=-1)  # (C, n, S)
         seen = ((d2 <= reach2) & ok[start:stop, None, :]).sum(axis=-1) / np.maximum(ok[start:stop].sum(axis=-1), 1)[:, None]
         cand = (seen >= MIN_VIEW) & (np.abs(np.arange(n)[None, :] - rows[:, None]) > half)
-        t = stamps[None, :]
-        gap = np.abs(t - stamps[rows][:, None])
-        r = np.arange(stop - start)
-        for g in range(m):
-            key = np.where(cand, gap, -1.0)
-            best = key.argmax(axis=1)
-            has = key[r, best] >= 0
-            out[start:stop, g] = np.where(has, best, -1)
-            cand[r[has], best[has]] = False
-            gap = np.where(has[:, None], np.minimum(gap, np.abs(t - stamps[best][:, None])), gap)
-    when = np.where(out >= 0, stamps[np.maximum(out, 0)], np.inf)
-    return np.take_along_axis(out, np.argsort(when, axis=1, kind="stable"), axis=1)
+        out[start:stop] = _farthest_in_time(cand, stamps, stamps[rows], m)
+    return _in_time_order(out, stamps)
 
 
 def with_poses(log: LaserLog, poses: np.ndarray) -> LaserLog:
