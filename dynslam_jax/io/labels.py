@@ -50,6 +50,14 @@ def _check_labels(labels: np.ndarray, name: str) -> None:
         raise InputError(f"{name} must be 0, 1 or -1")
 
 
+def _flat_labels(rows: list, name: str) -> np.ndarray:
+    """Per-scan int8 label arrays as one (total,) array, each value 0, 1 or -1."""
+    values = np.concatenate([np.asarray(r, np.int8).ravel() for r in rows]) if rows else np.zeros(0, np.int8)
+    if not np.isin(values, (STATIC, DYNAMIC, NO_RETURN)).all():
+        raise InputError(f"{name} must be 0, 1 or -1")
+    return values
+
+
 def write_labels(path: str | Path, labels: np.ndarray, stamps: np.ndarray, params_json: str,
                  map_labels: np.ndarray | None = None, poses: np.ndarray | None = None,
                  point_labels: list | None = None, point_map_labels: list | None = None) -> None:
@@ -72,20 +80,12 @@ def write_labels(path: str | Path, labels: np.ndarray, stamps: np.ndarray, param
     if point_labels is not None:
         if len(point_labels) != labels.shape[0]:
             raise InputError(f"point_labels has {len(point_labels)} scans, labels {labels.shape[0]}")
-        values = np.concatenate([np.asarray(p, np.int8).ravel() for p in point_labels]) if point_labels else \
-            np.zeros(0, np.int8)
-        if not np.isin(values, (STATIC, DYNAMIC, NO_RETURN)).all():
-            raise InputError("point_labels must be 0, 1 or -1")
-        extra["point_labels"] = values
+        extra["point_labels"] = _flat_labels(point_labels, "point_labels")
         extra["point_offsets"] = np.concatenate([[0], np.cumsum([np.size(p) for p in point_labels])]).astype(np.int64)
     if point_map_labels is not None:
         if point_labels is None or [np.size(p) for p in point_map_labels] != [np.size(p) for p in point_labels]:
             raise InputError("point_map_labels must have point_labels' sizes, scan by scan")
-        values = np.concatenate([np.asarray(p, np.int8).ravel() for p in point_map_labels]) if point_map_labels else \
-            np.zeros(0, np.int8)
-        if not np.isin(values, (STATIC, DYNAMIC, NO_RETURN)).all():
-            raise InputError("point_map_labels must be 0, 1 or -1")
-        extra["point_map_labels"] = values
+        extra["point_map_labels"] = _flat_labels(point_map_labels, "point_map_labels")
     with atomic_path(path, suffix=".npz") as tmp:
         np.savez_compressed(
             tmp,
