@@ -48,10 +48,13 @@ __all__ = [
 #: Corrections larger than these are taken for failures of the alignment (the odometry stays).
 MAX_CORRECTION_M = 0.5
 MAX_CORRECTION_RAD = 0.35
-_CHUNK = 256  # consecutive pairs aligned per compiled call
-# The fewest pairs per call: XLA's CPU code gives a pair the same bits in any chunk of 32 or
-# more (fewer change them by millimetres), so short logs and the stream match long logs.
+# Consecutive pairs aligned per compiled call, for every log and the stream: one shape per
+# beam count, so one compilation. XLA's CPU code gives a pair the same bits in any chunk of 32
+# or more (fewer change them by millimetres); calls of 32 were also the fastest on robotdata1
+# (2-core machine, 712 pairs: 0.71-0.73 s for 32, 0.77-0.92 s for 64, 1.14-1.33 s for 128 and
+# 1.34-1.38 s for 256, the earlier largest chunk; best of 5, a busy machine, one run).
 MIN_CHUNK = 32
+_CHUNK = MIN_CHUNK
 
 
 class PoseRefinement(NamedTuple):
@@ -140,7 +143,7 @@ def align_consecutive(log: LaserLog, params, *, gap: int = 1, first: np.ndarray 
         return np.zeros((0, 3)), np.zeros((0, 3))
     odo = relative_poses(log.laser_poses, first, (first + gap)[:, None])[:, 0]
     angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
-    chunk = min(_CHUNK, max(MIN_CHUNK, 1 << int(np.ceil(np.log2(len(first))))))  # a few shapes, not one per length
+    chunk = _CHUNK  # one shape, one compilation
     out = []
     f32 = np.float32
     for start in range(0, len(first), chunk):

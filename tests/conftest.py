@@ -44,6 +44,40 @@ if os.environ.get("DYNSLAM_TEST_CACHE", "1") != "0":  # DYNSLAM_TEST_CACHE=0: co
 else:
     os.environ.setdefault("DYNSLAM_NO_CACHE", "1")  # the CLI must not write the user's cache either
 
+
+def _one_compilation_per_program(cache: Path) -> None:
+    """The session's workers start together and often need the same program at once (the
+    CLI's 40-scan defaults in the reader tests): each compiled it, 15-17 s apiece on this
+    machine. With this, a process that misses the persistent cache takes a lock named by the
+    program's cache key, looks in the cache again (another may have written it meanwhile) and
+    compiles only if it is still missing; the others wait for it and load the program. Wraps
+    JAX's private ``compiler._compile_and_write_cache`` (JAX 0.10); left alone if that is gone."""
+    import fcntl
+
+    from jax._src import compiler
+
+    original = getattr(compiler, "_compile_and_write_cache", None)
+    read = getattr(compiler, "_cache_read", None)
+    if original is None or read is None:
+        return
+    locks = cache / "locks"
+    locks.mkdir(exist_ok=True)
+
+    def locked(backend, computation, executable_devices, compile_options, host_callbacks, module_name, cache_key):
+        with open(locks / f"{cache_key}.lock", "w") as f:
+            fcntl.flock(f, fcntl.LOCK_EX)  # released when the file closes, or the process dies
+            done, _ = read(module_name, cache_key, compile_options, backend, executable_devices)
+            if done is not None:
+                return done
+            return original(backend, computation, executable_devices, compile_options, host_callbacks, module_name,
+                            cache_key)
+
+    compiler._compile_and_write_cache = locked
+
+
+if _CACHE is not None:
+    _one_compilation_per_program(_CACHE)
+
 jax.config.update("jax_numpy_dtype_promotion", "strict")
 jax.config.update("jax_numpy_rank_promotion", "raise")
 

@@ -13,9 +13,9 @@ to one scan at a time:
   (a negative offset waits for the pose that comes after);
 * ``pose_refinement='scan_to_scan'`` aligns each new consecutive pair by
   :func:`dynslam_jax.poses.align_consecutive` on the two scans, which pads its call to
-  :data:`dynslam_jax.poses.MIN_CHUNK` pairs: XLA's CPU code for a chunk of 32 or more gives
-  each pair the same bits as the batch's chunks of 256 (measured on run_1's first 256 pairs: 32, 64 and 128 give
-  the same bits, 1 to 16 pairs differ by up to 3.4 mm), and the accepted increments are
+  :data:`dynslam_jax.poses.MIN_CHUNK` pairs, the batch's own chunk (XLA's CPU code for a chunk
+  of 32 or more gives each pair the same bits: measured on run_1's first 256 pairs, 32, 64, 128
+  and 256 give the same bits, 1 to 16 pairs differ by up to 3.4 mm), and the accepted increments are
   chained as ``refine_poses`` does;
 * each window is gathered as ``gather_windows`` gathers it (the same float64 relative poses
   and path lengths) and labelled by ``pipeline.classify_windows`` with the same static
