@@ -41,30 +41,32 @@ N_SCANS = 100
 POSES = "odom"  # the drifting odometry; "true" for the true poses (a diagnostic)
 TRAIN = [(f, s) for f in ("lab", "street") for s in (1, 2, 3)]
 HELD = [(f, s) for f in ("lab", "street", "hall") for s in (11, 12, 13)]
-# The fifth stage of the choice. The first (window 10/20, delta0 0.05/0.1, start threshold 2/3,
+# The sixth stage of the choice. The first (window 10/20, delta0 0.05/0.1, start threshold 2/3,
 # coherence radius 0.1/0.3 m; results/compare_3d_stage1.md) put its best at the edges of its
 # grid; the second (window 20/30, delta0 0.03/0.05, threshold 1.5/2, voxel or point players;
 # results/compare_3d_stage2.md) chose window 30, delta0 0.03, threshold 2, voxel players; the
 # third (how delta grows with the distance travelled and the range; results/compare_3d_stage3.md)
 # kept the 2D defaults for both; the fourth (results/compare_3d_stage4.md) took a quarter of the
-# paper's pairwise weight (the 2D one spread movers' labels over floors and walls). This one
-# is over the players and how their labels reach the points: voxel centroids or medoids (a
-# centroid where a floor meets a wall or a parked car floats off both, and every companion
-# reads the gap as motion: on the fourth stage's street scenes 26 % of the players on parked
-# cars and bins were dynamic), and the margin by which a dynamic player may be farther than
-# the nearest static one and still give a point its label (sparse players: a walker's points
-# are often nearer a floor player than one of the walker's own; points on level planes, floors
-# and ceilings, keep their nearest player's label: on the training seeds that halved the floor
-# points the margin of 0.3 m turned dynamic, 0.95 -> 0.60 %, at the same DA). The margin is applied after
-# classification, so the grid classifies once per sampling. Chosen: the best training AA among
-# the points with at most 1 % of the floor, ceiling and wall points dynamic on the training
-# seeds (the issue's target for surfaces), else the best AA.
+# paper's pairwise weight (the 2D one spread movers' labels over floors and walls). The fifth
+# (results/compare_3d_stage5b.md; its first run, before points on level planes kept their
+# nearest player's label, results/compare_3d_stage5.md) was over the players and how their
+# labels reach the points: voxel medoids, not centroids (a centroid where a floor meets a wall
+# or a parked car floats off both, and every companion reads the gap as motion), and a margin
+# of 0.5 m by which a dynamic player may be farther than the nearest static one and still give
+# a point its label (sparse players: a walker's points are often nearer a floor player than one
+# of the walker's own; points on level planes keep their nearest player's label). This one is
+# over the range beyond which a point is not read (the 2D cut, 80 m, is the logs' no-return
+# reading; a cloud's points are returns, and on the training street scenes the facades beyond
+# 80 m were left unlabelled: 0.9 % of street-2's wall points) with the margin again. The margin
+# is applied after classification, so the grid classifies once per range. Chosen: the best
+# training AA among the points with at most 1 % of the floor, ceiling and wall points dynamic on
+# the training seeds (the issue's target for surfaces), else the best AA.
 GRID = {
-    "cloud_sampling": ["voxel", "medoid"],
-    "point_label_margin_m": [0.0, 0.2, 0.3, 0.4, 0.5, 0.7],
+    "max_range_m": [80.0, 250.0],
+    "point_label_margin_m": [0.3, 0.5, 0.7],
 }
 FIXED = {"window": 30, "delta0_m": 0.03, "init_threshold": 2.0, "smooth_radius_m": 0.3,
-         "delta_per_m": 0.01, "delta_per_range": 0.001761, "pair_weight": 0.0064}
+         "delta_per_m": 0.01, "delta_per_range": 0.001761, "pair_weight": 0.0064, "cloud_sampling": "medoid"}
 SURFACE_LIMIT = 0.01  # the most floor, ceiling and wall points a chosen point may label dynamic (training)
 SURF = {name: i for i, name in enumerate(SURFACES)}
 
@@ -99,7 +101,7 @@ class Case:
         margin (the grid's; the seconds are then not the whole path's). ``level_planes``: points
         on level planes keep their nearest player's label (False: the margin there too)."""
         t0 = time.perf_counter()
-        key = (params.association, params.cloud_sampling, params.cloud_players)
+        key = (params.association, params.cloud_sampling, params.cloud_players, params.max_range_m)
         if self._read is None or self._key != key:
             self._read, self._key = read_cloud_log(self.path, params), key
         solve = params.replace(point_label_margin_m=0.0)
@@ -191,6 +193,7 @@ def main() -> None:
         # each component earns its place: the chosen parameters with one part removed
         ablations = {
             "voxel centroids as players (cloud_sampling='voxel')": dict(cloud_sampling="voxel"),
+            "the 2D range cut (max_range_m=80)": dict(max_range_m=80.0),
             "nearest player's label for every point (point_label_margin_m=0)": dict(point_label_margin_m=0.0),
             "the margin on floors and ceilings too (cloud_point_labels level_planes=False)": "level_planes",
             "point-to-point (association='nearest')": dict(association="nearest"),

@@ -31,6 +31,15 @@ def test_the_map_defaults_are_the_output_of_make_map_defaults():
         assert getattr(d, name) == pytest.approx(value, rel=1e-6, abs=1e-9), name
 
 
+def test_the_cloud_preset_is_the_choice_of_compare_3d():
+    """Params.clouds() holds what experiments/compare_3d.py chose on its training seeds."""
+    shipped = json.loads((ROOT / "experiments" / "results" / "clouds_preset.json").read_text())
+    d = Params.clouds()
+    assert shipped
+    for name, value in shipped.items():
+        assert getattr(d, name) == (pytest.approx(value, rel=1e-6, abs=1e-9) if isinstance(value, float) else value), name
+
+
 def test_dynslam_tune_runs_make_defaults_by_default():
     """`dynslam tune --start paper` with its default options is the run make_defaults ships."""
     import inspect
