@@ -90,6 +90,58 @@ def pytest_xdist_auto_num_workers(config):
     return min((os.cpu_count() or 1) + 1, 5)
 
 
+#: The slowest tests of a quiet run on the 2-core machine (``pytest --durations=40``, 30-90 s
+#: each: subprocesses that compile afresh, notebooks, end-to-end runs of new shapes), slowest
+#: first. See :func:`pytest_collection_modifyitems`.
+SLOW_FIRST = (
+    "test_executables.py::test_a_second_process_classifies_without_tracing_the_programs_and_gives_the_same_labels",
+    "test_scale.py::test_two_devices_give_the_labels_of_one",
+    "test_geometry.py::test_quarter_degree_270_degree_laser_end_to_end",
+    "test_mcap.py::test_text_to_mcap_round_trip_and_labelled_copy",
+    "test_map_labels.py::test_the_map_labels_find_what_the_window_labels_cannot",
+    "test_notebooks.py::test_notebook_runs",
+    "test_notebook_helpers.py::test_loss_surface_equals_batch_loss_point_by_point",
+    "test_tune.py::test_cached_association_gives_the_classifiers_features",
+    "test_compilation_cache.py::test_a_second_process_loads_the_compiled_programs",
+    "test_features.py::test_vmapped_batch_equals_loop_over_windows",
+    "test_clouds3d.py::test_cloud_map_labels_catch_what_stands_and_leaves",
+    "test_map_labels.py::test_map_poses_agree_across_revisits_better_than_the_chained_poses",
+    "test_reliability.py::test_bit_identical_labels_on_repeated_runs_and_across_chunk_sizes",
+    "test_clouds3d.py::test_simulate_classify_score_a_3d_scene_per_point",
+)
+
+
+def _slow_rank(item) -> int:
+    name = item.nodeid.split("/")[-1].split("[")[0]
+    return SLOW_FIRST.index(name) if name in SLOW_FIRST else -1
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under pytest-xdist, the slowest tests start first, spread over the workers. ``worksteal``
+    hands each worker a contiguous block of the collection and lets idle workers take the end
+    of another's queue; a 60-90 s test met at the end of a block ran while the other workers
+    had finished (the last 2-3 minutes of a 12.6-minute run with one or two tests left). Here
+    the blocks keep their sizes and each starts with its share of :data:`SLOW_FIRST` (dealt
+    round-robin, slowest first); the rest keep their order. One process (``-n 0``): unchanged."""
+    workers = int(getattr(config, "workerinput", {}).get("workercount", 0) or 0)
+    if workers < 2:
+        return
+    slow = sorted((it for it in items if _slow_rank(it) >= 0), key=_slow_rank)
+    rest = [it for it in items if _slow_rank(it) < 0]
+    sizes, left = [], len(items)
+    for i in range(workers):  # worksteal's first split: len(pending) // nodes_remaining each
+        sizes.append(left // (workers - i))
+        left -= sizes[-1]
+    blocks = [slow[i::workers] for i in range(workers)]
+    out, r = [], 0
+    for size, head in zip(sizes, blocks):
+        take = max(size - len(head), 0)
+        out += head + rest[r:r + take]
+        r += take
+    out += rest[r:]
+    items[:] = out
+
+
 def pytest_unconfigure(config):
     """The session's cache goes with it (removed by the process that made it)."""
     import shutil

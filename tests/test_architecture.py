@@ -93,3 +93,28 @@ def test_no_module_over_600_lines():
     io/ros_source were)."""
     long = {m: n for m, p in _modules().items() if (n := len(p.read_text().splitlines())) > 600}
     assert not long, long
+
+
+def test_the_slow_first_list_names_tests_that_exist_and_leads_each_workers_block():
+    """tests/conftest.py's SLOW_FIRST: every entry is a test function of its file, and under
+    xdist each worker's first block starts with its share of them (slowest first)."""
+    from types import SimpleNamespace
+
+    from tests import conftest
+
+    here = Path(__file__).parent
+    for entry in conftest.SLOW_FIRST:
+        file, name = entry.split("::")
+        assert f"def {name}(" in (here / file).read_text(), entry
+    names = [f"tests/{e}" for e in conftest.SLOW_FIRST[:5]]
+    items = [SimpleNamespace(nodeid=f"tests/test_x.py::test_{i}") for i in range(10)]
+    items[3:3] = [SimpleNamespace(nodeid=n) for n in reversed(names)]  # the slow ones in the middle, reversed
+    order = list(items)
+    conftest.pytest_collection_modifyitems(SimpleNamespace(workerinput={"workercount": 3}), order)
+    assert sorted(i.nodeid for i in order) == sorted(i.nodeid for i in items)
+    blocks = [order[0:5], order[5:10], order[10:15]]  # worksteal's first split of 15: 5, 5, 5
+    assert [b[0].nodeid for b in blocks] == names[:3] and [b[1].nodeid for b in blocks[:2]] == names[3:5]
+    assert [i.nodeid for i in order if i.nodeid not in names] == [f"tests/test_x.py::test_{i}" for i in range(10)]
+    same = list(items)
+    conftest.pytest_collection_modifyitems(SimpleNamespace(), same)  # one process: unchanged
+    assert same == items
