@@ -49,7 +49,8 @@ class Params:
 
     # --- reading -------------------------------------------------------------------------
     max_range_m: float = _field(
-        80.0, "ranges at or above this are 'no return' (the logs use 8000-8191 cm)", static=True
+        80.0, "ranges at or above this are 'no return' (the logs use 8000-8191 cm; the cloud preset reads "
+              "points up to 250 m)", static=True
     )
     min_range_m: float = _field(
         0.0, "ranges at or below this are 'no return' (0 disables all but exact zeros)", static=True
