@@ -101,7 +101,10 @@ def _align_checked(ranges_ref, valid_ref, ranges_nbr, valid_nbr, init, angles, k
 #: The search of the pair alignments (the map poses' graph edges).
 PAIR_SEARCH_BEAMS = 3
 PAIR_ITERATIONS = 8
-PAIR_CHUNK = 128  # pairs per compiled call (padded)
+# pairs per compiled call (padded): as for the consecutive pairs, 32 gives each pair the bits
+# of 64 or 128 (robotdata1, 700 pairs; the map labels of robotdata1 and run_1 identical) and
+# pads a short log's few pairs least
+PAIR_CHUNK = MIN_CHUNK
 
 
 def align_pairs(log: LaserLog, first: np.ndarray, second: np.ndarray, init: np.ndarray, params, *,
