@@ -131,6 +131,7 @@ def stage_profile(log0, params, repeats: int) -> list[tuple[str, float, float]]:
     import jax.numpy as jnp
 
     from dynslam_jax import pipeline as pl
+    from dynslam_jax import classifier as cl
     from dynslam_jax.core.energy import energy_terms
     from dynslam_jax.core.features import associate, dist_features, endpoints
     from dynslam_jax.core.projective import match_features, projective_matches
@@ -154,7 +155,7 @@ def stage_profile(log0, params, repeats: int) -> list[tuple[str, float, float]]:
     angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
     num, static = params.numeric(), pl.static_options(params)
     keys = jax.random.split(jax.random.PRNGKey(0), chunk)
-    solve_opts = {k: v for k, v in static.items() if k not in pl._ASSOC}
+    solve_opts = {k: v for k, v in static.items() if k not in pl.ASSOC_OPTIONS}
 
     if params.association == "projective":
         assoc = jax.jit(jax.vmap(lambda b: projective_matches(
@@ -170,10 +171,10 @@ def stage_profile(log0, params, repeats: int) -> list[tuple[str, float, float]]:
         feats_of = jax.jit(jax.vmap(lambda m, b: dist_features(m[0], m[1], b[1], b[5], num)))
 
     def terms_of(f):
-        own = pl.player_evidence(f, params.evidence)
+        own = cl.player_evidence(f, params.evidence)
         t = energy_terms(f, num, ordered=True, span=params.smooth_span, evidence=own,
                          pair_normalise=params.pair_normalise)
-        x0 = pl.initial_labels(f, params.init, num.init_threshold, own)
+        x0 = cl.initial_labels(f, params.init, num.init_threshold, own)
         return t, x0, own
 
     terms_j = jax.jit(jax.vmap(terms_of))
