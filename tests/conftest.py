@@ -52,8 +52,6 @@ def _one_compilation_per_program(cache: Path) -> None:
     program's cache key, looks in the cache again (another may have written it meanwhile) and
     compiles only if it is still missing; the others wait for it and load the program. Wraps
     JAX's private ``compiler._compile_and_write_cache`` (JAX 0.10); left alone if that is gone."""
-    import fcntl
-
     from jax._src import compiler
 
     original = getattr(compiler, "_compile_and_write_cache", None)
@@ -62,6 +60,13 @@ def _one_compilation_per_program(cache: Path) -> None:
         return
     locks = cache / "locks"
     locks.mkdir(exist_ok=True)
+    compiler._compile_and_write_cache = _locked_compile(original, read, locks)
+
+
+def _locked_compile(original, read, locks: Path):
+    """``original`` (JAX's compile-and-write-to-cache) behind a per-key file lock, looking in the
+    cache with ``read`` once the lock is held (:func:`_one_compilation_per_program`)."""
+    import fcntl
 
     def locked(backend, computation, executable_devices, compile_options, host_callbacks, module_name, cache_key):
         with open(locks / f"{cache_key}.lock", "w") as f:
@@ -72,7 +77,7 @@ def _one_compilation_per_program(cache: Path) -> None:
             return original(backend, computation, executable_devices, compile_options, host_callbacks, module_name,
                             cache_key)
 
-    compiler._compile_and_write_cache = locked
+    return locked
 
 
 if _CACHE is not None:

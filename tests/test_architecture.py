@@ -118,3 +118,32 @@ def test_the_slow_first_list_names_tests_that_exist_and_leads_each_workers_block
     same = list(items)
     conftest.pytest_collection_modifyitems(SimpleNamespace(), same)  # one process: unchanged
     assert same == items
+
+
+def test_a_compilation_another_process_wrote_meanwhile_is_loaded_not_redone(tmp_path):
+    """tests/conftest.py's lock around JAX's compile-and-write: with the lock held, the cache
+    is read again, and the compiler runs only if the program is still missing; the session
+    (with its cache on) has it installed."""
+    import os
+
+    from jax._src import compiler
+
+    from tests import conftest
+
+    calls, cache = [], {}
+
+    def original(*args):
+        calls.append(args[-1])
+        cache[args[-1]] = f"compiled {args[-1]}"
+        return cache[args[-1]]
+
+    def read(module_name, key, *rest):
+        return cache.get(key), 0.0
+
+    locked = conftest._locked_compile(original, read, tmp_path)
+    assert locked(None, None, None, None, (), "m", "k1") == "compiled k1" and calls == ["k1"]
+    cache["k2"] = "written by another process"
+    assert locked(None, None, None, None, (), "m", "k2") == "written by another process" and calls == ["k1"]
+    assert (tmp_path / "k1.lock").is_file()
+    if os.environ.get("DYNSLAM_TEST_CACHE", "1") != "0":
+        assert compiler._compile_and_write_cache.__qualname__.startswith("_locked_compile")
