@@ -54,7 +54,6 @@ MAX_CORRECTION_RAD = 0.35
 # (2-core machine, 712 pairs: 0.71-0.73 s for 32, 0.77-0.92 s for 64, 1.14-1.33 s for 128 and
 # 1.34-1.38 s for 256, the earlier largest chunk; best of 5, a busy machine, one run).
 MIN_CHUNK = 32
-_CHUNK = MIN_CHUNK
 
 
 class PoseRefinement(NamedTuple):
@@ -146,7 +145,7 @@ def align_consecutive(log: LaserLog, params, *, gap: int = 1, first: np.ndarray 
         return np.zeros((0, 3)), np.zeros((0, 3))
     odo = relative_poses(log.laser_poses, first, (first + gap)[:, None])[:, 0]
     angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
-    chunk = _CHUNK  # one shape, one compilation
+    chunk = MIN_CHUNK  # one shape, one compilation
     out = []
     f32 = np.float32
     for start in range(0, len(first), chunk):
