@@ -490,12 +490,12 @@ class Params:
         and street families of ``sim.lidar3d`` (six grid stages; mean point AA
         0.976 there); held back: seeds 11-13 of lab, street and hall (an unseen layout). Map
         labels are off (``--map-labels`` turns them on: a second pass over the whole log, about
-        as long as the windows); their start threshold is 1.5 companions (the 2D one, 0.74,
+        as long as the windows); their start threshold is 2 companions (the 2D one, 0.74,
         took the single companions that see past a box's edge at the ends of a 3D log for
         evidence; ``experiments/compare_3d_map_labels.py`` chose it on the training seeds)."""
         return cls(**{**dict(window=30, delta0_m=0.03, gate_radius_m=1.0, init_threshold=2.0, smooth_radius_m=0.3,
                              pair_weight=0.0064, search_beams=1, cloud_sampling="medoid", point_label_margin_m=0.5,
-                             max_range_m=250.0, map_labels=False, map_threshold=1.5),
+                             max_range_m=250.0, map_labels=False, map_threshold=2.0),
                       **changes})
 
     def numeric(self) -> "NumericParams":
