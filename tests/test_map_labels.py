@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from dynslam_jax import Params, classify_log
-from dynslam_jax.core.permanence import MapMatches, long_evidence, map_energy_terms, sightings, surface_tangents
+from dynslam_jax.core.permanence import MapMatches, long_evidence, map_energy_terms, map_matches, sightings, surface_tangents
 from dynslam_jax.core.windows import relative_poses
 from dynslam_jax.horizon import keyframes, long_companions, map_poses, with_poses
 from dynslam_jax.metrics import score
@@ -193,6 +193,33 @@ def test_a_ray_along_the_surface_does_not_see_through_it():
     assert float(sightings(grazing, _num())[0][0, 0]) == 0.0
     assert float(sightings(grazing, _num(map_min_incidence_rad=0.0))[0][0, 0]) == 1.0
     assert float(sightings(m, _num())[0][0, 0]) == 1.0
+
+
+def test_a_thin_post_whose_return_moved_between_beams_is_not_seen_through():
+    """A post 3 m ahead (one return) in front of a wall 6 m ahead; a companion from the same place
+    sees the post three beams over (the poses' error at 0.5 degree beams): the beams at the post's
+    bearing reach the wall, but the post is 8 cm away, within the margin: a hit, not a through
+    (judged by the two beams either side and the next one out alone, it would be a through).
+    The same companion with no post at all sees through it."""
+    angles = np.radians(np.arange(-90.0, 90.25, 0.5)).astype(np.float32)
+    n, b = angles.size, 180  # beam b looks straight ahead
+    wall = (6.0 / np.cos(np.clip(angles, -1.3, 1.3))).astype(np.float32)
+    ref = wall.copy()
+    ref[b] = 3.0
+    moved, gone = wall.copy(), wall.copy()
+    moved[b + 3] = 3.0
+    num = _num()
+    valid = np.ones(n, bool)
+
+    def seen(companion):
+        m = map_matches(jnp.asarray(ref), jnp.asarray(valid), jnp.asarray(companion[None]), jnp.asarray(valid[None]),
+                        jnp.zeros((1, 3), jnp.float32), jnp.ones((1,), bool), jnp.asarray(angles), 20.0, num,
+                        search_beams=3)
+        through, hit = sightings(m, num)
+        return float(through[0, b]), float(hit[0, b])
+
+    assert seen(moved) == (0.0, 1.0)
+    assert seen(gone) == (1.0, 0.0)
 
 
 def test_surface_tangents_follow_a_noisy_wall_not_the_noise():

@@ -15,7 +15,8 @@ them apart. For every endpoint p of the scan and companion a:
   behind one of its returns;
 * it **sees through** p when the two beams either side of p's bearing both reach more than
   mu = ``map_through`` map deltas past p and none of the endpoints of those two and of the next
-  beam out on either side lies within mu of p: the place was free then (a ray test, as an occupancy grid's, but per pair of scans:
+  beam out on either side (for an isolated p, a post or a leg whose return moves between beams
+  with the poses' error: of any beam searched) lies within mu of p: the place was free then (a ray test, as an occupancy grid's, but per pair of scans:
   delta = ``map_delta0_m`` + (``map_delta_per_range`` + ``map_delta_per_turn`` * the rotation per
   scan of the two scans) * the companion's range to p, the map poses' error and a skewed sweep);
 * a ray that meets p's surface (its neighbours in the scan) at less than ``map_min_incidence_rad``
@@ -78,7 +79,8 @@ class MapMatches(NamedTuple):
 
     dist: jnp.ndarray  # (M, n) metres from each endpoint to each companion's surface near its bearing (+inf: none)
     point_dist: jnp.ndarray  # (M, n) metres to the nearest endpoint of the companion's two beams either side of the
-    #   bearing and the next one out on each side (+inf: none)
+    #   bearing and the next one out on each side (+inf: none); for an isolated endpoint (no surface around it in
+    #   its own scan: a post, a leg) ``dist``, what lies nearest over all the beams searched
     beyond: jnp.ndarray  # (M, n) metres the companion's two beams either side of the bearing reach past it
     observed: jnp.ndarray  # (M, n) bool: the companion sees the endpoint's place (field of view, reach, occlusion)
     rho: jnp.ndarray  # (M, n) metres from each companion's laser to the endpoint
@@ -106,15 +108,19 @@ def map_matches(ranges_ref, valid_ref, ranges_nbr, valid_nbr, rel_pose, present,
     opts = dict(search_beams=search_beams, edge_max_m=num.edge_max_m, occlusion_margin_m=num.occlusion_margin_m,
                 edge_per_range=num.edge_per_range)
     tangent = surface_tangents(q, valid_ref)
+    isolated = ~jnp.any(tangent != 0.0, axis=1)  # no surface around it in its own scan: a post, a leg
 
     def one(r, v, pose, here):
         qc = to_companion(q, pose)
         mt = local_match(qc, valid_ref, jnp.where(v, r, 0.0), v, angles, **opts)
+        # a thin object's return moves between beams with the poses' error: an isolated endpoint is
+        # apart from a companion only when nothing of it lies near, over all the beams searched
+        point_dist = jnp.where(isolated, mt.dist, mt.point_dist)
         rho = jnp.sqrt(qc[:, 0] ** 2 + qc[:, 1] ** 2)
         ray = (q - pose[None, :2]) / jnp.maximum(rho, 1e-6)[:, None]  # companion -> endpoint, the scan's frame
         facing = jnp.abs(ray[:, 0] * tangent[:, 1] - ray[:, 1] * tangent[:, 0])  # |cos(ray, normal)|
         facing = jnp.where(jnp.any(tangent != 0.0, axis=1), facing, 1.0)
-        return mt.dist, mt.point_dist, mt.beyond, mt.visible & here & (rho <= reach_m), rho, facing
+        return mt.dist, point_dist, mt.beyond, mt.visible & here & (rho <= reach_m), rho, facing
 
     dist, point_dist, beyond, observed, rho, facing = jax.vmap(one)(ranges_nbr, valid_nbr, rel_pose, present)
     turn = turn_ref + (jnp.zeros(present.shape, q.dtype) if turn_nbr is None else turn_nbr)
