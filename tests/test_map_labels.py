@@ -5,7 +5,6 @@ time-ordered long-horizon evidence and the map energy (core/permanence.py), and 
 classify_log; each term of the map energy is removed once and the labels must get worse.
 """
 
-import dataclasses
 
 import jax.numpy as jnp
 import numpy as np
