@@ -117,7 +117,7 @@ def cloud_point_labels(read, labels: np.ndarray, *, margin_m: float = 0.0, level
     order, from the players' ``labels`` (n_scans, n_players): each point read gets its
     nearest player's label, or dynamic where a dynamic player is within ``margin_m`` of that
     (``point_label_margin_m``), except on level planes (``level_planes``, where the log has
-    range images: floors and ceilings keep the nearest player's label;
+    range images: floors and ceilings keep the nearest level player's label;
     :func:`dynslam_jax.clouds.point_labels`), the others -1."""
     from .clouds import RingLayout, level_points, point_labels
 
@@ -127,8 +127,10 @@ def cloud_point_labels(read, labels: np.ndarray, *, margin_m: float = 0.0, level
     out = []
     for k, (cloud, keep) in enumerate(zip(read.clouds, read.kept)):
         lab = np.full(len(keep), -1, np.int8)
+        q = players[k][ok[k]]
         level = None if images is None else level_points(cloud, images.cells[k], layout)
-        lab[keep] = point_labels(cloud, players[k][ok[k]], labels[k][ok[k]], margin_m=margin_m, level=level)
+        player_level = None if images is None else level_points(q, images.cells[k], layout)
+        lab[keep] = point_labels(cloud, q, labels[k][ok[k]], margin_m=margin_m, level=level, player_level=player_level)
         out.append(lab)
     return out
 

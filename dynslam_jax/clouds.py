@@ -267,7 +267,7 @@ def range_images(clouds: list[np.ndarray], layout: RingLayout) -> RangeImages:
 
 
 def point_labels(points: np.ndarray, players: np.ndarray, labels: np.ndarray, *, margin_m: float = 0.0,
-                 level: np.ndarray | None = None) -> np.ndarray:
+                 level: np.ndarray | None = None, player_level: np.ndarray | None = None) -> np.ndarray:
     """(m,) int8 label of each point of one cloud (m, 3) from the players' (``players`` (n, 3),
     sensor frame, with ``labels`` (n,); players with label -1 are not used): dynamic where the
     nearest dynamic player is at most ``margin_m`` farther than the nearest static one (0: the
@@ -275,8 +275,10 @@ def point_labels(points: np.ndarray, players: np.ndarray, labels: np.ndarray, *,
     walker's head or legs are often nearer a floor or wall player than one of its own, and the
     margin gives them the mover's label. ``level`` (m,) bool marks the points on a level plane
     (a floor, a ceiling: :func:`level_points`); they keep their nearest player's label, so that
-    the floor round a walker's feet stays static. -1 for every point where no player has a
-    label."""
+    the floor round a walker's feet stays static, and with ``player_level`` (n,) bool (the
+    players on a level plane) the label of the nearest level player within
+    :data:`LEVEL_PLAYER_M` (a walker's foot is often the nearest player to the floor around it).
+    -1 for every point where no player has a label."""
     from scipy.spatial import cKDTree
 
     keep = labels >= 0
@@ -300,9 +302,19 @@ def point_labels(points: np.ndarray, players: np.ndarray, labels: np.ndarray, *,
     if cand.any():
         d_dynamic = dynamic.query(pts[cand])[0]
         out[cand] = (d_dynamic <= d_near[cand] + margin_m).astype(np.int8)
+    if level is not None and player_level is not None:
+        on_level = np.asarray(level, bool)
+        lev_players = np.asarray(player_level, bool)[keep]
+        if on_level.any() and lev_players.any():
+            d_level, jl = cKDTree(q[lev_players]).query(pts[on_level], distance_upper_bound=LEVEL_PLAYER_M)
+            near = np.isfinite(d_level)
+            out[np.nonzero(on_level)[0][near]] = lab[lev_players][jl[near]]
     return out
 
 
+#: metres: a point on a level plane takes the label of the nearest player on a level plane this near
+#: (else its nearest player's); measured at this one value on compare_3d's training seeds
+LEVEL_PLAYER_M = 1.0
 #: a cell's plane is level (a floor, a ceiling) where its normal is within this of the sensor's
 #: vertical (|n_z| in the sensor frame; about 26 degrees: a lidar mounted level, on a ramp)
 LEVEL_NORMAL_Z = 0.9

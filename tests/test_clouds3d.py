@@ -145,6 +145,27 @@ def test_point_labels_margin_gives_a_movers_points_its_label():
     np.testing.assert_array_equal(point_labels(pts, players, np.ones(3, np.int8), margin_m=1.0), [1, 1, 1])
 
 
+def test_floor_points_take_the_nearest_floor_players_label_not_a_walkers_foot():
+    """A floor point 0.1 m from a walker's foot player (dynamic) and 0.4 m from a floor player
+    (static): on a level plane with the players' levels known, it takes the floor player's
+    label; without them, its nearest player's (the foot's). A floor player farther than
+    LEVEL_PLAYER_M does not count: the nearest player's label again."""
+    from dynslam_jax.clouds import LEVEL_PLAYER_M
+
+    players = np.array([[2.0, 0, 0.1], [2.5, 0, 0.0], [8.0, 0, 0.0]])  # foot, floor, far floor
+    labels = np.array([1, 0, 0], np.int8)
+    player_level = np.array([False, True, True])
+    pts = np.array([[2.1, 0, 0.0], [2.0, 0, 0.5]])  # a floor point by the foot; the walker's shin
+    level = np.array([True, False])
+    np.testing.assert_array_equal(point_labels(pts, players, labels, margin_m=0.5, level=level), [1, 1])
+    np.testing.assert_array_equal(
+        point_labels(pts, players, labels, margin_m=0.5, level=level, player_level=player_level), [0, 1])
+    far = players.copy()
+    far[1, 0] = 2.1 + LEVEL_PLAYER_M + 0.5
+    np.testing.assert_array_equal(
+        point_labels(pts, far, labels, margin_m=0.5, level=level, player_level=player_level), [1, 1])
+
+
 def _corner_cloud(rng, spacing=0.02, noise=0.005):
     """Points on a floor (z = 0, x in [0, 2]) meeting a wall (x = 0, z in [0, 2]), y in [0, 2]:
     the junction of two surfaces, as at the foot of every wall, pillar and parked car."""
