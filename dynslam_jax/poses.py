@@ -134,18 +134,18 @@ def align_pairs(log: LaserLog, first: np.ndarray, second: np.ndarray, init: np.n
     return np.concatenate(poses), np.concatenate(shares)
 
 
-def align_consecutive(log: LaserLog, params, *, gap: int = 1, first: np.ndarray | None = None
-                      ) -> tuple[np.ndarray, np.ndarray]:
+def align_consecutive(log: LaserLog, params, *, gap: int = 1, first: np.ndarray | None = None,
+                      chunk: int = MIN_CHUNK) -> tuple[np.ndarray, np.ndarray]:
     """Aligned poses (m, 3) of scan k + gap in scan k's frame, for every k of ``first`` (default
     every scan that has a scan ``gap`` later), and the odometry's (same shape), float64.
     ``params``: :class:`~dynslam_jax.Params` (the ``pose_*`` fields and the projective
-    matcher's)."""
+    matcher's). ``chunk``: pairs per compiled call (padded); the default gives every pair the
+    bits it gets in any log; fewer (the stream's one pair) round differently, by millimetres."""
     first = np.arange(max(log.n_scans - gap, 0)) if first is None else np.asarray(first, np.int64)
     if len(first) == 0:
         return np.zeros((0, 3)), np.zeros((0, 3))
     odo = relative_poses(log.laser_poses, first, (first + gap)[:, None])[:, 0]
     angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
-    chunk = MIN_CHUNK  # one shape, one compilation
     out = []
     f32 = np.float32
     for start in range(0, len(first), chunk):

@@ -1,6 +1,6 @@
 """Streaming figures on this machine's CPU (quoted in docs/streaming.md).
 
-    PYTHONPATH=. python experiments/bench_stream.py                  # both sections
+    PYTHONPATH=. python experiments/bench_stream.py                  # every section
     PYTHONPATH=. python experiments/bench_stream.py --only real --profile
     PYTHONPATH=. python experiments/bench_stream.py --only long --scans 20000
 
@@ -8,13 +8,16 @@
    as fast as possible, after ``Stream.compile()``: the time of each push (the labelling the
    arrival sets off; after the first t scans one window each), its mean, median, p99 and worst,
    sustained scans/s, and whether a 40 Hz laser would be kept up with (the queue of
-   ``replay.lateness`` at 25 ms a scan). For the defaults, 'past' windows and
-   ``pose_refinement='scan_to_scan'``. ``--profile``: where the time of a push goes (cProfile
+   ``replay.lateness`` at 25 ms a scan). For the defaults (scan-to-scan poses), 'past'
+   windows, the defaults with ``exact=False`` (each new pair aligned alone, not padded to the
+   batch's chunk) and with the log's odometry poses. ``--profile``: where the time of a push goes (cProfile
    of the defaults' run; the wait for XLA's result is ``ArrayImpl._value``).
 2. ``long``: a generated 20,000-scan log, an office scene (200 scans) played back and forth with
    fresh range noise per tile, as experiments/bench_scale.py tiles it, but made one scan at a
    time (the log is never held whole): resident memory (VmRSS) every 2,000 scans and the
    peak, latency per push, scans/s.
+3. ``agree``: the labels of the fast stream (``exact=False``) against ``classify_log``'s on
+   robotdata1, run_1 and robotdata5 (the beams that differ; the increments' largest difference).
 """
 
 from __future__ import annotations
@@ -57,10 +60,11 @@ def section_real(profile: bool) -> None:
     laser_s = float(np.median(np.diff(log.stamps)))
     print(f"\n## 1. robotdata1: {log.n_scans} scans x {log.n_beams} beams, recorded every {laser_s * 1e3:.0f} ms "
           f"(median); pushed as fast as possible")
-    for name, params in (("defaults (centred)", Params()), ("past windows", Params(window_placement="past")),
-                         ("defaults again (run to run spread)", Params()),
-                         ("defaults with odometry poses", Params(pose_refinement="odometry"))):
-        stream = Stream(params, beam_angles_rad=log.beam_angles_rad, source=log.source)
+    for name, params, exact in (("defaults (centred)", Params(), True), ("past windows", Params(window_placement="past"), True),
+                                ("defaults again (run to run spread)", Params(), True),
+                                ("defaults, fast (exact=False: one pair a call)", Params(), False),
+                                ("defaults with odometry poses", Params(pose_refinement="odometry"), True)):
+        stream = Stream(params, beam_angles_rad=log.beam_angles_rad, source=log.source, exact=exact)
         compile_s = stream.compile()
         prof = cProfile.Profile() if (profile and name.startswith("defaults (")) else None
         if prof:
@@ -80,6 +84,27 @@ def section_real(profile: bool) -> None:
             pstats.Stats(prof, stream=buf).sort_stats("tottime").print_stats(8)
             print("profile (tottime) of the defaults' pushes:\n" + "\n".join(
                 line for line in buf.getvalue().splitlines()[4:] if line.strip()))
+
+
+def section_agree() -> None:
+    """The fast stream's labels (exact=False) against the batch's on the three real logs."""
+    from dynslam_jax import Params, classify_log, read_log
+    from dynslam_jax.online import stream_log
+    from dynslam_jax.poses import prepare_log
+
+    print("\n## 3. the fast stream (exact=False) against classify_log, defaults without map labels")
+    params, total, differ = Params(), 0, 0
+    for name in ("robotdata1.log", "run_1.log", "robotdata5.log"):
+        log = read_log(DATA / name)
+        batch = classify_log(log, params.replace(map_labels=False))
+        out = list(stream_log(log, params, exact=False))
+        labels, poses = np.stack([o.labels for o in out]), np.stack([o.pose for o in out])
+        inc = np.abs(np.diff(poses, axis=0) - np.diff(prepare_log(log, params).laser_poses, axis=0)).max(axis=0)
+        n, d = int((batch.labels >= 0).sum()), int((labels != batch.labels).sum())
+        total, differ = total + n, differ + d
+        print(f"{name}: {d} of {n} beams differ ({d / n:.2e}); increments differ by at most {inc[0] * 1e3:.1f} / "
+              f"{inc[1] * 1e3:.1f} mm, {inc[2] * 1e3:.2f} mrad")
+    print(f"all three: {differ} of {total} beams differ ({differ / total:.2e}); equal on {1 - differ / total:.4%}")
 
 
 def _tiled_scans(n_scans: int, seed: int = 0):
@@ -126,18 +151,20 @@ def section_long(n_scans: int) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--only", choices=("real", "long"), action="append")
+    ap.add_argument("--only", choices=("real", "long", "agree"), action="append")
     ap.add_argument("--scans", type=int, default=20000)
     ap.add_argument("--profile", action="store_true")
     args = ap.parse_args()
     import jax
 
     print(f"JAX {jax.__version__}, {jax.devices()[0].platform}, {len(jax.devices())} device(s); python {sys.version.split()[0]}")
-    only = args.only or ["real", "long"]
+    only = args.only or ["real", "long", "agree"]
     if "real" in only:
         section_real(args.profile)
     if "long" in only:
         section_long(args.scans)
+    if "agree" in only:
+        section_agree()
 
 
 if __name__ == "__main__":

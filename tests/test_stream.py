@@ -28,8 +28,8 @@ runner = CliRunner()
 FAST = dict(window=5, solver="threshold", association="nearest")
 
 
-def _streamed(log, params, seed=0):
-    out = list(stream_log(log, params, seed=seed))
+def _streamed(log, params, seed=0, exact=True):
+    out = list(stream_log(log, params, seed=seed, exact=exact))
     assert [o.index for o in out] == list(range(log.n_scans))
     return (np.stack([o.labels for o in out]), np.stack([o.pose for o in out]),
             np.array([o.energy for o in out]), np.array([(o.iterations, o.status, o.n_players) for o in out]))
@@ -77,6 +77,20 @@ def test_stream_labels_equal_the_batch_labels_on_real_logs(real_logs, name, para
     start = {"robotdata1.log": 500, "run_1.log": 350}[name]
     batch = _assert_same_as_batch(real_logs[name].slice(start, start + 150), params)
     assert (batch.labels == 1).any() and (batch.labels == 0).any()
+
+
+def test_the_fast_stream_aligns_one_pair_and_keeps_the_batch_labels_on_almost_every_beam(real_logs):
+    """exact=False aligns each new pair alone (not padded to the batch's chunk): other bits,
+    increments within millimetres of the batch's, labels equal on >= 99.8 % of the beams (on the
+    whole of robotdata1, run_1 and robotdata5: 99.94 %, docs/streaming.md)."""
+    params = Params(pose_refinement="scan_to_scan")
+    log = real_logs["robotdata1.log"].slice(500, 650)
+    batch = classify_log(log, params.replace(map_labels=False))
+    labels, poses, _, _ = _streamed(log, params, exact=False)
+    ref = prepare_log(log, params).laser_poses
+    assert not np.array_equal(poses, ref)  # one pair a call rounds differently
+    assert np.abs(np.diff(poses, axis=0) - np.diff(ref, axis=0)).max() < 0.01
+    assert np.mean(labels == batch.labels) >= 0.998
 
 
 @pytest.mark.parametrize("family, params", [

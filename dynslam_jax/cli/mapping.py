@@ -123,6 +123,9 @@ def stream_command(
     port: int = typer.Option(8765, "--port", help="With --serve: the port (0: any free port)."),
     wait: float = typer.Option(0.0, "--wait", help="With --serve: wait up to this many seconds for Foxglove to "
                                "subscribe before the replay starts."),
+    exact: bool = typer.Option(True, "--exact/--fast", help="--fast: align each new pair of scans alone, not "
+                               "padded to the batch's chunk of 32 pairs: a fraction of the time a scan, labels "
+                               "equal to classify's on 99.9 % of beams, not bit for bit."),
     config: Optional[Path] = typer.Option(None, "--config", "-c", help="JSON or TOML file of parameters."),
     set_: list[str] = typer.Option([], "--set", help="Parameter NAME=VALUE (repeatable; dynslam params lists them)."),
 ) -> None:
@@ -144,7 +147,8 @@ def stream_command(
 
     Each scan is labelled as soon as its window is complete: with centred windows (the default)
     t/2 scans after it, with [cyan]--set window_placement=past[/cyan] at once. The labels are
-    those of [cyan]dynslam classify[/cyan] with the same parameters. The MCAP holds /scan,
+    those of [cyan]dynslam classify[/cyan] with the same parameters, bit for bit ([cyan]--fast[/cyan]:
+    the one-pair alignment rounds differently and about 1 beam in 1,700 differs). The MCAP holds /scan,
     [cyan]/scan/static[/cyan], [cyan]/scan/dynamic[/cyan] (sensor_msgs/LaserScan, the other beams
     +inf), /tf, /tf_static and with --map [cyan]/map[/cyan] (nav_msgs/OccupancyGrid); it is
     written as the labels come, under a temporary name, and appears when the log ends.
@@ -175,7 +179,7 @@ def stream_command(
         params = set_params(Params.from_file(config) if config else Params(), set_)
         log = read_log(log_path, max_range_m=params.max_range_m, min_range_m=params.min_range_m,
                        scan_topic=params.scan_topic, odom_topic=params.odom_topic, odom_frame=params.odom_frame)
-        stream = Stream(params, beam_angles_rad=log.beam_angles_rad, source=str(log_path))
+        stream = Stream(params, beam_angles_rad=log.beam_angles_rad, source=str(log_path), exact=exact)
         from ..pipeline import check_length
         from ..online.outputs import McapOutput
 

@@ -12,11 +12,14 @@ to one scan at a time:
   same ``np.unwrap`` and ``np.interp`` arithmetic, from the part of the track that brackets it
   (a negative offset waits for the pose that comes after);
 * ``pose_refinement='scan_to_scan'`` aligns each new consecutive pair by
-  :func:`dynslam_jax.poses.align_consecutive` on the two scans, which pads its call to
+  :func:`dynslam_jax.poses.align_consecutive` on the two scans and chains the accepted
+  increments as ``refine_poses`` does. With ``exact`` (the default) the call is padded to
   :data:`dynslam_jax.poses.MIN_CHUNK` pairs, the batch's own chunk (XLA's CPU code for a chunk
   of 32 or more gives each pair the same bits: measured on run_1's first 256 pairs, 32, 64, 128
-  and 256 give the same bits, 1 to 16 pairs differ by up to 3.4 mm), and the accepted increments are
-  chained as ``refine_poses`` does;
+  and 256 give the same bits, 1 to 16 pairs differ by millimetres); without it one pair (a
+  fraction of the padded call's time), whose rounding moves some increments by millimetres
+  and so some beams' labels: the one exception to "the batch labels" (measured in
+  docs/streaming.md, tested on a real log);
 * each window is gathered as ``gather_windows`` gathers it (the same float64 relative poses
   and path lengths) and labelled by ``pipeline.classify_windows`` with the same static
   options, numeric parameters and key. The batch path's keys are
@@ -152,6 +155,12 @@ class Stream:
       beam_angles_rad: (n_beams,) beam directions in the laser frame (every scan has them).
       seed: the seed of the per-window PRNG keys (``classify_log``'s ``seed``).
       source: a name for messages.
+      exact: with ``pose_refinement='scan_to_scan'`` (the default), align each new pair in a
+        call padded to the batch's chunk (:data:`dynslam_jax.poses.MIN_CHUNK` pairs), so that
+        poses and labels are the batch's bit for bit (default); False: one pair a call, for
+        latency (a fraction of the time): the same arithmetic rounded differently, increments
+        within millimetres of the batch's and labels equal on 99.9 % of beams, not 100 %
+        (measured in docs/streaming.md).
 
     ``push(ranges, laser_pose, stamp)`` returns the scans that became ready, oldest first;
     ``flush()`` labels the rest when the log has ended. After ``flush`` the stream is closed.
@@ -162,8 +171,9 @@ class Stream:
     """
 
     def __init__(self, params: Params | None = None, *, beam_angles_rad: np.ndarray, seed: int = 0,
-                 source: str = "<stream>"):
+                 source: str = "<stream>", exact: bool = True):
         self.params = params = params or Params()
+        self.exact = bool(exact)
         angles = np.asarray(beam_angles_rad, np.float64)
         if angles.ndim != 1 or len(angles) == 0:
             raise InputError(f"{source}: beam angles have shape {angles.shape}; expected (n_beams,)")
@@ -325,12 +335,12 @@ class Stream:
 
     def _align(self, prev: _Prepared, scan: _Prepared) -> tuple[np.ndarray, np.ndarray]:
         """(1, 3) aligned and odometry increments of ``scan`` in ``prev``'s frame: the batch's
-        ``align_consecutive`` on the two scans (it pads a call to ``poses.MIN_CHUNK`` pairs,
-        so the pair gets the bits it gets in the batch)."""
+        ``align_consecutive`` on the two scans, in a call of one pair, or with ``exact`` padded
+        to ``poses.MIN_CHUNK`` pairs (the pair gets the bits it gets in the batch)."""
         pair = LaserLog(np.stack([prev.ranges_m, scan.ranges_m]), np.stack([prev.valid, scan.valid]),
                         self.beam_angles_rad, np.stack([prev.pose, scan.pose]), np.array([prev.stamp, scan.stamp]),
                         self.source)
-        return poses.align_consecutive(pair, self.params)
+        return poses.align_consecutive(pair, self.params, chunk=poses.MIN_CHUNK if self.exact else 1)
 
     def _emit(self, final: bool) -> list[LabelledScan]:
         t, out = self.window, []
@@ -379,10 +389,11 @@ class Stream:
         return self._keys[row:row + 1]
 
 
-def stream_log(log: LaserLog, params: Params | None = None, *, seed: int = 0) -> Iterator[LabelledScan]:
-    """Push every scan of ``log`` through a :class:`Stream`, then flush; yield the labelled
-    scans in order (as they become ready)."""
-    s = Stream(params, beam_angles_rad=log.beam_angles_rad, seed=seed, source=log.source)
+def stream_log(log: LaserLog, params: Params | None = None, *, seed: int = 0, exact: bool = True
+               ) -> Iterator[LabelledScan]:
+    """Push every scan of ``log`` through a :class:`Stream` (``exact`` as there), then flush;
+    yield the labelled scans in order (as they become ready)."""
+    s = Stream(params, beam_angles_rad=log.beam_angles_rad, seed=seed, source=log.source, exact=exact)
     for k in range(log.n_scans):
         yield from s.push(log.ranges_m[k], log.laser_poses[k], log.stamps[k], log.valid[k])
     yield from s.flush()
