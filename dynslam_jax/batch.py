@@ -112,13 +112,15 @@ def read_cloud_log(path: Path, params: Params):
                      kept=msgs.kept)
 
 
-def cloud_point_labels(read, labels: np.ndarray, *, margin_m: float = 0.0, level_planes: bool = True) -> list[np.ndarray]:
+def cloud_point_labels(read, labels: np.ndarray, *, margin_m: float = 0.0, level_planes: bool = True,
+                       level_players: bool = True) -> list[np.ndarray]:
     """Per scan (m_all,) int8 labels of every point of each input cloud, in the message's
     order, from the players' ``labels`` (n_scans, n_players): each point read gets its
     nearest player's label, or dynamic where a dynamic player is within ``margin_m`` of that
     (``point_label_margin_m``), except on level planes (``level_planes``, where the log has
-    range images: floors and ceilings keep the nearest level player's label;
-    :func:`dynslam_jax.clouds.point_labels`), the others -1."""
+    range images: floors and ceilings keep the nearest level player's label, with
+    ``level_players`` False the nearest player's; :func:`dynslam_jax.clouds.point_labels`), the
+    others -1."""
     from .clouds import RingLayout, level_points, point_labels
 
     players, ok = read.log.players()
@@ -129,7 +131,7 @@ def cloud_point_labels(read, labels: np.ndarray, *, margin_m: float = 0.0, level
         lab = np.full(len(keep), -1, np.int8)
         q = players[k][ok[k]]
         level = None if images is None else level_points(cloud, images.cells[k], layout)
-        player_level = None if images is None else level_points(q, images.cells[k], layout)
+        player_level = None if images is None or not level_players else level_points(q, images.cells[k], layout)
         lab[keep] = point_labels(cloud, q, labels[k][ok[k]], margin_m=margin_m, level=level, player_level=player_level)
         out.append(lab)
     return out

@@ -94,12 +94,14 @@ class Case:
         self.surface = np.concatenate(self.scene.surface)
         self._read, self._key, self._players = None, None, {}
 
-    def ours(self, params: Params, *, cached: bool = False, level_planes: bool = True) -> tuple[np.ndarray, float]:
+    def ours(self, params: Params, *, cached: bool = False, level_planes: bool = True, level_players: bool = True
+             ) -> tuple[np.ndarray, float]:
         """Per-point labels and the seconds from the file to them (the file is read again
         where the reading parameters differ from the last read's). ``cached``: reuse the
         players' labels of an earlier call whose parameters differ only in the point labels'
         margin (the grid's; the seconds are then not the whole path's). ``level_planes``: points
-        on level planes keep their nearest player's label (False: the margin there too)."""
+        on level planes keep the nearest level player's label (False: the margin there too);
+        ``level_players`` False: their nearest player's."""
         t0 = time.perf_counter()
         key = (params.association, params.cloud_sampling, params.cloud_players, params.max_range_m)
         if self._read is None or self._key != key:
@@ -108,7 +110,8 @@ class Case:
         if not (cached and solve in self._players):
             self._players = {solve: classify_cloud_log(self._read.log, params).labels}
         labels = np.concatenate(cloud_point_labels(self._read, self._players[solve],
-                                                   margin_m=params.point_label_margin_m, level_planes=level_planes))
+                                                   margin_m=params.point_label_margin_m, level_planes=level_planes,
+                                                   level_players=level_players))
         return labels, time.perf_counter() - t0
 
 
@@ -196,6 +199,8 @@ def main() -> None:
             "the 2D range cut (max_range_m=80)": dict(max_range_m=80.0),
             "nearest player's label for every point (point_label_margin_m=0)": dict(point_label_margin_m=0.0),
             "the margin on floors and ceilings too (cloud_point_labels level_planes=False)": "level_planes",
+            "floor and ceiling points keep their nearest player's label, not the nearest level player's "
+            "(level_players=False)": "level_players",
             "point-to-point (association='nearest')": dict(association="nearest"),
             "no scan-to-scan alignment (pose_refinement='odometry')": dict(pose_refinement="odometry"),
             "no energy (solver='threshold': the start labels)": dict(solver="threshold"),
@@ -207,11 +212,12 @@ def main() -> None:
         lines.append(f"| chosen | {mean_aa(agg['ours']):.4f} | {np.nanmean([r['floor_dyn'] for r in agg['ours']]):.4f} | "
                      f"{np.nanmean([r['wall_dyn'] for r in agg['ours']]):.4f} |")
         for name, change in ablations.items():
-            p = params if change == "level_planes" else params.replace(**change)
+            p = params if isinstance(change, str) else params.replace(**change)
             rows = []
             for c in held:
                 c._read = None  # the association decides what is read (candidates or range images)
-                rows.append(scores(c.ours(p, level_planes=change != "level_planes")[0], c.truth, c.surface))
+                labels = c.ours(p, level_planes=change != "level_planes", level_players=change != "level_players")[0]
+                rows.append(scores(labels, c.truth, c.surface))
             lines.append(f"| {name} | {mean_aa(rows):.4f} | {np.nanmean([r['floor_dyn'] for r in rows]):.4f} | "
                          f"{np.nanmean([r['wall_dyn'] for r in rows]):.4f} |")
             print(lines[-1], flush=True)
