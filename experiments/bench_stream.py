@@ -8,15 +8,15 @@
    as fast as possible, after ``Stream.compile()``: the time of each push (the labelling the
    arrival sets off; after the first t scans one window each), its mean, median, p99 and worst,
    sustained scans/s, and whether a 40 Hz laser would be kept up with (the queue of
-   ``replay.lateness`` at 25 ms a scan). For the defaults (scan-to-scan poses), 'past'
-   windows, the defaults with ``exact=False`` (each new pair aligned alone, not padded to the
-   batch's chunk) and with the log's odometry poses. ``--profile``: where the time of a push goes (cProfile
+   ``replay.lateness`` at 25 ms a scan). For the defaults (scan-to-scan poses, each new pair
+   aligned alone), 'past' windows, the defaults with ``exact=True`` (each new pair padded to the
+   batch's chunk: its labels bit for bit) and with the log's odometry poses. ``--profile``: where the time of a push goes (cProfile
    of the defaults' run; the wait for XLA's result is ``ArrayImpl._value``).
 2. ``long``: a generated 20,000-scan log, an office scene (200 scans) played back and forth with
    fresh range noise per tile, as experiments/bench_scale.py tiles it, but made one scan at a
    time (the log is never held whole): resident memory (VmRSS) every 2,000 scans and the
    peak, latency per push, scans/s.
-3. ``agree``: the labels of the fast stream (``exact=False``) against ``classify_log``'s on
+3. ``agree``: the labels of the stream (``exact=False``, the default) against ``classify_log``'s on
    robotdata1, run_1 and robotdata5 (the beams that differ; the increments' largest difference).
 """
 
@@ -60,10 +60,10 @@ def section_real(profile: bool) -> None:
     laser_s = float(np.median(np.diff(log.stamps)))
     print(f"\n## 1. robotdata1: {log.n_scans} scans x {log.n_beams} beams, recorded every {laser_s * 1e3:.0f} ms "
           f"(median); pushed as fast as possible")
-    for name, params, exact in (("defaults (centred)", Params(), True), ("past windows", Params(window_placement="past"), True),
-                                ("defaults again (run to run spread)", Params(), True),
-                                ("defaults, fast (exact=False: one pair a call)", Params(), False),
-                                ("defaults with odometry poses", Params(pose_refinement="odometry"), True)):
+    for name, params, exact in (("defaults (centred)", Params(), False), ("past windows", Params(window_placement="past"), False),
+                                ("defaults again (run to run spread)", Params(), False),
+                                ("defaults, exact=True (bit for bit: each pair padded to 32)", Params(), True),
+                                ("defaults with odometry poses", Params(pose_refinement="odometry"), False)):
         stream = Stream(params, beam_angles_rad=log.beam_angles_rad, source=log.source, exact=exact)
         compile_s = stream.compile()
         prof = cProfile.Profile() if (profile and name.startswith("defaults (")) else None
@@ -87,12 +87,12 @@ def section_real(profile: bool) -> None:
 
 
 def section_agree() -> None:
-    """The fast stream's labels (exact=False) against the batch's on the three real logs."""
+    """The stream's labels (exact=False, the default) against the batch's on the three real logs."""
     from dynslam_jax import Params, classify_log, read_log
     from dynslam_jax.online import stream_log
     from dynslam_jax.poses import prepare_log
 
-    print("\n## 3. the fast stream (exact=False) against classify_log, defaults without map labels")
+    print("\n## 3. the stream (exact=False, the default) against classify_log, defaults without map labels")
     params, total, differ = Params(), 0, 0
     for name in ("robotdata1.log", "run_1.log", "robotdata5.log"):
         log = read_log(DATA / name)

@@ -80,11 +80,12 @@ def test_stream_labels_equal_the_batch_labels_on_real_logs(real_logs, name, para
 
 
 def test_the_fast_stream_aligns_one_pair_and_keeps_the_batch_labels_on_almost_every_beam(real_logs):
-    """exact=False aligns each new pair alone (not padded to the batch's chunk): other bits,
-    increments within millimetres of the batch's, labels equal on >= 99.8 % of the beams (on the
-    whole of robotdata1, run_1 and robotdata5: 99.94 %, docs/streaming.md)."""
+    """exact=False (the default) aligns each new pair alone (not padded to the batch's chunk):
+    other bits, increments within millimetres of the batch's, labels equal on >= 99.8 % of the
+    beams (on the whole of robotdata1, run_1 and robotdata5: 99.92 %, docs/streaming.md)."""
     params = Params(pose_refinement="scan_to_scan")
     log = real_logs["robotdata1.log"].slice(500, 650)
+    assert Stream(params, beam_angles_rad=log.beam_angles_rad).exact is False  # the default: latency
     batch = classify_log(log, params.replace(map_labels=False))
     labels, poses, _, _ = _streamed(log, params, exact=False)
     ref = prepare_log(log, params).laser_poses
@@ -274,7 +275,8 @@ def test_stream_command_writes_the_labels_the_map_and_the_latency(scene, tmp_pat
     write_text_log(log, src)
     out = tmp_path / "scene.stream.mcap"
     sets = [a for k, v in FAST.items() for a in ("--set", f"{k}={v}")]
-    res = runner.invoke(app, ["stream", str(src), "-o", str(out), "--rate", "0", *sets, "--map", "--map-every", "15"])
+    res = runner.invoke(app, ["stream", str(src), "-o", str(out), "--rate", "0", *sets, "--map", "--map-every", "15",
+                              "--exact"])
     assert res.exit_code == 0, res.output
     assert "p99" in res.output and "kept up with the laser" in res.output
     assert "each scan is labelled 3 scans after it arrives" in res.output  # t - t // 2 for t = 5

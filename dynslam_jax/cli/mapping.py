@@ -123,9 +123,9 @@ def stream_command(
     port: int = typer.Option(8765, "--port", help="With --serve: the port (0: any free port)."),
     wait: float = typer.Option(0.0, "--wait", help="With --serve: wait up to this many seconds for Foxglove to "
                                "subscribe before the replay starts."),
-    exact: bool = typer.Option(True, "--exact/--fast", help="--fast: align each new pair of scans alone, not "
-                               "padded to the batch's chunk of 32 pairs: a fraction of the time a scan, labels "
-                               "equal to classify's on 99.9 % of beams, not bit for bit."),
+    exact: bool = typer.Option(False, "--exact", help="Align each new pair of scans padded to the batch's chunk "
+                               "of 32 pairs: classify's labels bit for bit, about 15 ms more a scan (default: "
+                               "each pair alone, labels equal to classify's on 99.9 % of beams)."),
     config: Optional[Path] = typer.Option(None, "--config", "-c", help="JSON or TOML file of parameters."),
     set_: list[str] = typer.Option([], "--set", help="Parameter NAME=VALUE (repeatable; dynslam params lists them)."),
 ) -> None:
@@ -147,8 +147,9 @@ def stream_command(
 
     Each scan is labelled as soon as its window is complete: with centred windows (the default)
     t/2 scans after it, with [cyan]--set window_placement=past[/cyan] at once. The labels are
-    those of [cyan]dynslam classify[/cyan] with the same parameters, bit for bit ([cyan]--fast[/cyan]:
-    the one-pair alignment rounds differently and about 1 beam in 1,700 differs). The MCAP holds /scan,
+    those of [cyan]dynslam classify[/cyan] with the same parameters on all but about 1 beam in 1,300
+    (each new pair of scans is aligned alone, which rounds differently; [cyan]--exact[/cyan]: bit
+    for bit, slower). The MCAP holds /scan,
     [cyan]/scan/static[/cyan], [cyan]/scan/dynamic[/cyan] (sensor_msgs/LaserScan, the other beams
     +inf), /tf, /tf_static and with --map [cyan]/map[/cyan] (nav_msgs/OccupancyGrid); it is
     written as the labels come, under a temporary name, and appears when the log ends.

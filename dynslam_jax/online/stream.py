@@ -13,11 +13,11 @@ to one scan at a time:
   (a negative offset waits for the pose that comes after);
 * ``pose_refinement='scan_to_scan'`` aligns each new consecutive pair by
   :func:`dynslam_jax.poses.align_consecutive` on the two scans and chains the accepted
-  increments as ``refine_poses`` does. With ``exact`` (the default) the call is padded to
+  increments as ``refine_poses`` does. With ``exact`` the call is padded to
   :data:`dynslam_jax.poses.MIN_CHUNK` pairs, the batch's own chunk (XLA's CPU code for a chunk
   of 32 or more gives each pair the same bits: measured on run_1's first 256 pairs, 32, 64, 128
-  and 256 give the same bits, 1 to 16 pairs differ by millimetres); without it one pair (a
-  fraction of the padded call's time), whose rounding moves some increments by millimetres
+  and 256 give the same bits, 1 to 16 pairs differ by millimetres); by default one pair (a
+  seventh of the padded call's time), whose rounding moves some increments by millimetres
   and so some beams' labels: the one exception to "the batch labels" (measured in
   docs/streaming.md, tested on a real log);
 * each window is gathered as ``gather_windows`` gathers it (the same float64 relative poses
@@ -157,10 +157,10 @@ class Stream:
       source: a name for messages.
       exact: with ``pose_refinement='scan_to_scan'`` (the default), align each new pair in a
         call padded to the batch's chunk (:data:`dynslam_jax.poses.MIN_CHUNK` pairs), so that
-        poses and labels are the batch's bit for bit (default); False: one pair a call, for
-        latency (a fraction of the time): the same arithmetic rounded differently, increments
-        within millimetres of the batch's and labels equal on 99.9 % of beams, not 100 %
-        (measured in docs/streaming.md).
+        poses and labels are the batch's bit for bit, at about 15 ms more a scan on 2 cores;
+        False (default): one pair a call, for latency: the same arithmetic rounded differently,
+        increments within millimetres of the batch's and labels equal on 99.92 % of the beams
+        of three real logs, not all (measured in docs/streaming.md).
 
     ``push(ranges, laser_pose, stamp)`` returns the scans that became ready, oldest first;
     ``flush()`` labels the rest when the log has ended. After ``flush`` the stream is closed.
@@ -171,7 +171,7 @@ class Stream:
     """
 
     def __init__(self, params: Params | None = None, *, beam_angles_rad: np.ndarray, seed: int = 0,
-                 source: str = "<stream>", exact: bool = True):
+                 source: str = "<stream>", exact: bool = False):
         self.params = params = params or Params()
         self.exact = bool(exact)
         angles = np.asarray(beam_angles_rad, np.float64)
@@ -389,7 +389,7 @@ class Stream:
         return self._keys[row:row + 1]
 
 
-def stream_log(log: LaserLog, params: Params | None = None, *, seed: int = 0, exact: bool = True
+def stream_log(log: LaserLog, params: Params | None = None, *, seed: int = 0, exact: bool = False
                ) -> Iterator[LabelledScan]:
     """Push every scan of ``log`` through a :class:`Stream` (``exact`` as there), then flush;
     yield the labelled scans in order (as they become ready)."""
