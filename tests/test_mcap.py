@@ -18,7 +18,7 @@ from dynslam_jax import CloudLog, LogFormatError, Params, classify, classify_clo
 from dynslam_jax import se2
 from dynslam_jax import transforms as tf
 from dynslam_jax.cli import app
-from dynslam_jax.clouds import downsample_to
+from dynslam_jax.clouds import LEVEL_PLAYER_M, RingLayout, downsample_to, level_points
 from dynslam_jax.core.features import point_features, window_features
 from dynslam_jax.core.windows import gather_point_windows, gather_windows, window_indices
 from dynslam_jax.io import write_text_log
@@ -326,16 +326,26 @@ def test_3d_box_is_dynamic_with_kiss_icp_poses(scene3d, tmp_path):
     assert used["window"] == 4 and used["delta0_m"] == 0.1 and used["init_threshold"] == Params.clouds().init_threshold
     assert used["smooth_radius_m"] == Params.clouds().smooth_radius_m != Params().smooth_radius_m
     # every input point has a label, scan by scan, in the input's order: from its players'
-    # (the nearest's, or a dynamic one's within the preset's margin off level planes)
+    # (the nearest's, or a dynamic one's within the preset's margin off level planes; on level
+    # planes the nearest level player's within LEVEL_PLAYER_M)
     points = written.point_labels
     assert [len(p) for p in points] == [len(c) for c in scene3d.clouds]
     assert used["point_label_margin_m"] == Params.clouds().point_label_margin_m > 0
     again = cloud_point_labels(with_odom, written.labels, margin_m=used["point_label_margin_m"])
     players, ok = with_odom.log.players()
+    images = with_odom.log.images
+    layout = RingLayout(np.asarray(images.elevations_rad), images.cells.shape[2])
     for k in (0, 5):
         np.testing.assert_array_equal(points[k], again[k])
-        nearest = cKDTree(players[k][ok[k]]).query(scene3d.clouds[k])[1]
-        assert (points[k] >= written.labels[k][ok[k]][nearest]).all()  # the margin only adds dynamic points
+        cloud, q, lab = scene3d.clouds[k], players[k][ok[k]], written.labels[k][ok[k]]
+        nearest = lab[cKDTree(q).query(cloud)[1]]
+        level = level_points(cloud, images.cells[k], layout)
+        assert level.mean() > 0.1  # the floor
+        assert (points[k][~level] >= nearest[~level]).all()  # off level planes the margin only adds dynamic points
+        on = level_points(q, images.cells[k], layout) & (lab >= 0)
+        d, j = cKDTree(q[on]).query(cloud[level], distance_upper_bound=LEVEL_PLAYER_M)
+        np.testing.assert_array_equal(points[k][level], np.where(np.isfinite(d), lab[on][np.minimum(j, on.sum() - 1)],
+                                                                 nearest[level]))
     truth_pts = np.concatenate(scene3d.truth)
     lab_pts = np.concatenate(points)
     assert (lab_pts[truth_pts == 1] == 1).mean() > 0.8 and (lab_pts[truth_pts == 0] == 1).mean() < 0.05
