@@ -119,7 +119,7 @@ def map_matches(ranges_ref, valid_ref, ranges_nbr, valid_nbr, rel_pose, present,
         rho = jnp.sqrt(qc[:, 0] ** 2 + qc[:, 1] ** 2)
         ray = (q - pose[None, :2]) / jnp.maximum(rho, 1e-6)[:, None]  # companion -> endpoint, the scan's frame
         facing = jnp.abs(ray[:, 0] * tangent[:, 1] - ray[:, 1] * tangent[:, 0])  # |cos(ray, normal)|
-        facing = jnp.where(jnp.any(tangent != 0.0, axis=1), facing, 1.0)
+        facing = jnp.where(isolated, 1.0, facing)
         return mt.dist, point_dist, mt.beyond, mt.visible & here & (rho <= reach_m), rho, facing
 
     dist, point_dist, beyond, observed, rho, facing = jax.vmap(one)(ranges_nbr, valid_nbr, rel_pose, present)

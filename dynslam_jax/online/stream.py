@@ -155,10 +155,10 @@ class Stream:
       beam_angles_rad: (n_beams,) beam directions in the laser frame (every scan has them).
       seed: the seed of the per-window PRNG keys (``classify_log``'s ``seed``).
       source: a name for messages.
-      exact: with ``pose_refinement='scan_to_scan'`` (the default), align each new pair in a
-        call padded to the batch's chunk (:data:`dynslam_jax.poses.MIN_CHUNK` pairs), so that
-        poses and labels are the batch's bit for bit, at about 15 ms more a scan on 2 cores;
-        False (default): one pair a call, for latency: the same arithmetic rounded differently,
+      exact: True: with scan-to-scan poses (``pose_refinement``'s default), align each new pair
+        in a call padded to the batch's chunk (:data:`dynslam_jax.poses.MIN_CHUNK` pairs), so
+        that poses and labels are the batch's bit for bit, at about 15 ms more a scan on 2 cores;
+        False (the default): one pair a call, for latency: the same arithmetic rounded differently,
         increments within millimetres of the batch's and labels equal on 99.92 % of the beams
         of three real logs, not all (measured in docs/streaming.md).
 
