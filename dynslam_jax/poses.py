@@ -50,7 +50,8 @@ MAX_CORRECTION_M = 0.5
 MAX_CORRECTION_RAD = 0.35
 # Consecutive pairs aligned per compiled call, for every log and the stream: one shape per
 # beam count, so one compilation. XLA's CPU code gives a pair the same bits in any chunk of 32
-# or more (fewer change them by millimetres); calls of 32 were also the fastest on robotdata1
+# or more (fewer round differently: on robotdata1 the median pair by 4e-8 m, 10 of 712 pairs by
+# more than 0.1 mm, none by more than 2 mm); calls of 32 were also the fastest on robotdata1
 # (2-core machine, 712 pairs: 0.71-0.73 s for 32, 0.77-0.92 s for 64, 1.14-1.33 s for 128 and
 # 1.34-1.38 s for 256, the earlier largest chunk; best of 5, a busy machine, one run).
 MIN_CHUNK = 32
@@ -140,7 +141,7 @@ def align_consecutive(log: LaserLog, params, *, gap: int = 1, first: np.ndarray 
     every scan that has a scan ``gap`` later), and the odometry's (same shape), float64.
     ``params``: :class:`~dynslam_jax.Params` (the ``pose_*`` fields and the projective
     matcher's). ``chunk``: pairs per compiled call (padded); the default gives every pair the
-    bits it gets in any log; fewer (the stream's one pair) round differently, by millimetres."""
+    bits it gets in any log; fewer (the stream's one pair) round differently (see MIN_CHUNK)."""
     first = np.arange(max(log.n_scans - gap, 0)) if first is None else np.asarray(first, np.int64)
     if len(first) == 0:
         return np.zeros((0, 3)), np.zeros((0, 3))

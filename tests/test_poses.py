@@ -68,3 +68,19 @@ def test_applying_a_time_offset_reads_the_pose_track_earlier(turning):
     p = prepare_log(log, Params(laser_time_offset_s=0.05, pose_refinement="odometry"))
     np.testing.assert_allclose(p.laser_poses, shifted.laser_poses)
     assert prepare_log(log, Params(pose_refinement="odometry")) is log
+
+
+@pytest.mark.parametrize("family", ["office", "crowd"])
+def test_a_pairs_alignment_does_not_depend_on_the_calls_chunk_beyond_its_rounding(family):
+    """A pair aligned alone (the stream) and in a call of 32 (the batch) rounds differently;
+    the alignment must not turn that into millimetres. It did while a foot clamped to a
+    segment's end was computed afresh: the rounding then chose vertex or line, i.e. the
+    alignment's inliers (61 and 76 of these 79 pairs apart by more than 0.1 mm, up to 15 mm)."""
+    from dynslam_jax.poses import align_consecutive
+
+    log = make_scene(family, 1, n_scans=80).log
+    alone, _ = align_consecutive(log, Params(), chunk=1)
+    batch, _ = align_consecutive(log, Params(), chunk=32)
+    apart = np.abs(alone - batch).max(axis=1)
+    assert np.mean(apart > 1e-4) <= 0.05  # a genuine switch of a match now and then
+    assert apart.max() < 2e-3

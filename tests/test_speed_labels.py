@@ -5,9 +5,11 @@ labels of three configurations -- the issue's TARGET (scan-to-scan poses, normal
 field 3, coherence 1), ``Params.paper()`` and TARGET with other numbers (delta0 5 cm, field 1,
 coherence 0.5, contrast 2, threshold 1.5, propensity cap 3: the same compiled program, other
 values) -- and a hash of TARGET's refined poses (float64, bit for bit), computed by the
-code of commit 3cd91dc, and recorded anew once since, when the scan-to-scan alignment's normal
+code of commit 3cd91dc, and recorded anew twice since: when the scan-to-scan alignment's normal
 equations became explicit sums (the defaults' labels of 39 / 55 / 9 beams of the three logs moved by the
-rounding; the paper configuration's hashes did not change). Every parameter of each
+rounding; the paper configuration's hashes did not change), and when a foot clamped to a segment's
+end became that endpoint exactly (``core/projective``; the defaults' labels of 22 / 24 / 5 beams moved,
+the map labels' of 376 / 85 / 22, the paper configuration's none). Every parameter of each
 configuration is stored, so the test keeps testing the same configurations when the defaults move. ``speed_labels_scene.npz`` holds the
 labels themselves for a generated scene. A change that is meant to change labels records
 anew: ``python tests/test_speed_labels.py --record``.

@@ -81,8 +81,8 @@ def test_stream_labels_equal_the_batch_labels_on_real_logs(real_logs, name, para
 
 def test_the_fast_stream_aligns_one_pair_and_keeps_the_batch_labels_on_almost_every_beam(real_logs):
     """exact=False (the default) aligns each new pair alone (not padded to the batch's chunk):
-    other bits, increments within millimetres of the batch's, labels equal on >= 99.8 % of the
-    beams (on the whole of robotdata1, run_1 and robotdata5: 99.92 %, docs/streaming.md)."""
+    other bits, increments within 2 mm of the batch's, labels equal on >= 99.99 % of the beams
+    (on the whole of robotdata1, run_1 and robotdata5: 4 of 457,058 beams differ, docs/streaming.md)."""
     params = Params(pose_refinement="scan_to_scan")
     log = real_logs["robotdata1.log"].slice(500, 650)
     assert Stream(params, beam_angles_rad=log.beam_angles_rad).exact is False  # the default: latency
@@ -90,8 +90,8 @@ def test_the_fast_stream_aligns_one_pair_and_keeps_the_batch_labels_on_almost_ev
     labels, poses, _, _ = _streamed(log, params, exact=False)
     ref = prepare_log(log, params).laser_poses
     assert not np.array_equal(poses, ref)  # one pair a call rounds differently
-    assert np.abs(np.diff(poses, axis=0) - np.diff(ref, axis=0)).max() < 0.01
-    assert np.mean(labels == batch.labels) >= 0.998
+    assert np.abs(np.diff(poses, axis=0) - np.diff(ref, axis=0)).max() < 0.002
+    assert np.mean(labels == batch.labels) >= 0.9999
 
 
 @pytest.mark.parametrize("family, params", [

@@ -191,27 +191,38 @@ def _match_rows(qc, q_valid, ranges, valid, angles, edge_max_m, occlusion_margin
         r_cols[o] = cr
         ok = jnp.isfinite(cr)
         d2 = jnp.where(ok, (qx - cx) ** 2 + (qy - cy) ** 2, jnp.inf)  # the point itself
+        d2_vertex = d2
         if -1 <= o <= 2:  # beams b - 1 .. b + 2: the two that bracket the bearing and one beyond each
             best_pt = jnp.minimum(best_pt, d2)
         take = d2 < best
         best, fx, fy = jnp.where(take, d2, best), jnp.where(take, cx, fx), jnp.where(take, cy, fy)
         nx, ny, is_line = jnp.where(take, 0.0, nx), jnp.where(take, 0.0, ny), is_line & ~take
         if prev is not None:  # the segment from the previous candidate to this one
-            px, py, pr, pok = prev
+            px, py, pr, pok, pd2 = prev
             ex, ey = cx - px, cy - py
             len2 = ex * ex + ey * ey
             longest = edge_max_m + edge_per_range * 0.5 * (pr + cr)
             seg_ok = pok & ok & (len2 <= longest * longest) & (len2 > 0)
             inv = jnp.where(seg_ok, 1.0 / jnp.where(seg_ok, len2, 1.0), 0.0)
-            u = jnp.clip(((qx - px) * ex + (qy - py) * ey) * inv, 0.0, 1.0)
-            sx, sy = px + u * ex, py + u * ey
-            d2 = jnp.where(seg_ok, (qx - sx) ** 2 + (qy - sy) ** 2, jnp.inf)
+            t = ((qx - px) * ex + (qy - py) * ey) * inv
+            # A foot clamped to an end of the segment IS that endpoint, with the endpoint's own
+            # distance: an exact tie, which the endpoint keeps (``take`` is strict), so the point
+            # matches a vertex (not a line). Computed afresh, px + 1 * ex rounds apart from cx,
+            # and the rounding decided vertex or line: the alignment's inliers then changed with
+            # a pose moved by 1e-6 m (a third of a pair's points), and a pair aligned in a call
+            # of 1 and of 32 pairs ended up to 9 mm apart.
+            lo, hi = t <= 0.0, t >= 1.0
+            u = jnp.clip(t, 0.0, 1.0)
+            sx = jnp.where(lo, px, jnp.where(hi, cx, px + u * ex))
+            sy = jnp.where(lo, py, jnp.where(hi, cy, py + u * ey))
+            d2 = jnp.where(seg_ok, jnp.where(lo, pd2, jnp.where(hi, d2_vertex, (qx - sx) ** 2 + (qy - sy) ** 2)),
+                           jnp.inf)
             take = d2 < best
             norm = jnp.sqrt(jnp.where(seg_ok, len2, 1.0))
             best, fx, fy = jnp.where(take, d2, best), jnp.where(take, sx, fx), jnp.where(take, sy, fy)
             nx, ny = jnp.where(take, -ey / norm, nx), jnp.where(take, ex / norm, ny)
             is_line = is_line | take
-        prev = (cx, cy, cr, ok)
+        prev = (cx, cy, cr, ok, d2_vertex)
     foot = jnp.stack([fx, fy], axis=-1)
     normal = jnp.stack([nx, ny], axis=-1)
     # occlusion: the beam nearest in angle (b or b+1) returned clearly in front of the point

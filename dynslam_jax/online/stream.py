@@ -16,10 +16,10 @@ to one scan at a time:
   increments as ``refine_poses`` does. With ``exact`` the call is padded to
   :data:`dynslam_jax.poses.MIN_CHUNK` pairs, the batch's own chunk (XLA's CPU code for a chunk
   of 32 or more gives each pair the same bits: measured on run_1's first 256 pairs, 32, 64, 128
-  and 256 give the same bits, 1 to 16 pairs differ by millimetres); by default one pair (a
-  seventh of the padded call's time), whose rounding moves some increments by millimetres
-  and so some beams' labels: the one exception to "the batch labels" (measured in
-  docs/streaming.md, tested on a real log);
+  and 256 give the same bits, 1 to 16 pairs round differently); by default one pair (a
+  seventh of the padded call's time), whose rounding moves a few increments by up to 2 mm
+  and so a few beams' labels (4 of 457,058 on three real logs): the one exception to "the
+  batch labels" (measured in docs/streaming.md, tested on a real log);
 * each window is gathered as ``gather_windows`` gathers it (the same float64 relative poses
   and path lengths) and labelled by ``pipeline.classify_windows`` with the same static
   options, numeric parameters and key. The batch path's keys are
@@ -159,7 +159,7 @@ class Stream:
         in a call padded to the batch's chunk (:data:`dynslam_jax.poses.MIN_CHUNK` pairs), so
         that poses and labels are the batch's bit for bit, at about 15 ms more a scan on 2 cores;
         False (the default): one pair a call, for latency: the same arithmetic rounded differently,
-        increments within millimetres of the batch's and labels equal on 99.92 % of the beams
+        increments within 2 mm of the batch's and labels equal on 99.999 % of the beams
         of three real logs, not all (measured in docs/streaming.md).
 
     ``push(ranges, laser_pose, stamp)`` returns the scans that became ready, oldest first;
