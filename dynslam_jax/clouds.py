@@ -23,11 +23,26 @@ __all__ = ["voxel_centroids", "voxel_medoids", "downsample_to", "scan_points", "
            "level_points"]
 
 
-def _voxel_keys(points: np.ndarray, voxel_m: float, *, shifted: bool = False) -> np.ndarray:
+def _columns(reduce, points: np.ndarray) -> np.ndarray:
+    """``reduce(points, axis=0)`` of an (n, k) array, one column at a time: the same values, ~10x
+    faster (numpy reduces an (n, 3) array over its long axis at 0.8 ms for 14,400 points, a
+    column at 0.03 ms)."""
+    return np.array([reduce(points[:, i]) for i in range(points.shape[1])], points.dtype)
+
+
+def _voxel_keys(points: np.ndarray, voxel_m: float, *, shifted: bool = False, top: np.ndarray | None = None
+                ) -> np.ndarray:
     """(n,) int64 voxel index of each point (one integer: 1D unique is ~10x faster than rows);
-    ``shifted``: the points' minimum is already 0."""
-    cell = np.floor((points if shifted else points - points.min(axis=0)) / voxel_m).astype(np.int64)
-    dims = cell.max(axis=0) + 1
+    ``shifted``: the points' minimum is already 0; ``top``: their maximum (3,) where known.
+    (The grid's extent is floor(top / voxel) + 1, the largest cell index: division by a positive
+    number and floor are monotonic.)"""
+    if not shifted:
+        points = points - _columns(np.min, points)
+        top = None
+    if top is None:
+        top = _columns(np.max, points)
+    cell = np.floor(points / voxel_m).astype(np.int64)
+    dims = np.floor(np.asarray(top) / voxel_m).astype(np.int64) + 1
     return cell[:, 0] + dims[0] * (cell[:, 1] + dims[1] * cell[:, 2])
 
 
@@ -52,8 +67,11 @@ def voxel_medoids(points: np.ndarray, voxel_m: float) -> np.ndarray:
     return points[order[first]]
 
 
-def _n_voxels(points: np.ndarray, voxel_m: float) -> int:
-    return len(np.unique(_voxel_keys(points, voxel_m, shifted=True)))
+def _n_voxels(points: np.ndarray, voxel_m: float, top: np.ndarray | None = None) -> int:
+    """Occupied voxels: ``len(np.unique(keys))``, counted on the sorted keys (numpy's int64 sort
+    is ~3x faster than its hash-based unique here, 0.7 against 2.5 ms for 14,400 keys)."""
+    keys = np.sort(_voxel_keys(points, voxel_m, shifted=True, top=top))
+    return int(np.count_nonzero(keys[1:] != keys[:-1])) + (len(keys) > 0)
 
 
 def downsample_to(points: np.ndarray, n: int, rng: np.random.Generator, *, medoids: bool = False) -> np.ndarray:
@@ -73,22 +91,24 @@ def downsample_to(points: np.ndarray, n: int, rng: np.random.Generator, *, medoi
     points = np.asarray(points, np.float64)
     if len(points) <= n:
         return points[rng.permutation(len(points))]
-    extent = float(np.max(np.ptp(points, axis=0)))
-    shifted = points - points.min(axis=0)
+    low = _columns(np.min, points)
+    extent = float(np.max(_columns(np.max, points) - low))
+    shifted = points - low
+    top = _columns(np.max, shifted)
     # Bisect (in log space) between a grid so fine that (almost) every point has its own voxel
     # and one voxel; the finest grid has at most 1e6 cells a side, so the keys fit in int64.
     # A surface of side E holds about (E / v)^2 voxels of side v: n voxels at v ~ E / sqrt(n),
     # so the search starts from [E / (4 n), E] where that grid has enough voxels.
     lo, hi = max(1e-4, extent / 1e6), max(extent, 1e-3)
     start = max(lo, extent / (4.0 * n))
-    if _n_voxels(shifted, start) >= n:
+    if _n_voxels(shifted, start, top) >= n:
         lo = start
-    if _n_voxels(shifted, lo) < n:
+    if _n_voxels(shifted, lo, top) < n:
         cents = points  # duplicates: not even the finest grid has n voxels
     else:
         for _ in range(7):  # the voxel side to within 7 % (a 4n = 4096 bracket)
             mid = np.sqrt(lo * hi)
-            if _n_voxels(shifted, mid) >= n:
+            if _n_voxels(shifted, mid, top) >= n:
                 lo = mid
             else:
                 hi = mid

@@ -280,6 +280,20 @@ def test_downsample_spreads_points():
     assert (out[:, 0] > 4).sum() >= 16
 
 
+def test_the_voxel_count_of_the_downsampling_is_numpys_unique_count():
+    """The bisection counts voxels on sorted keys with the grid's extent from the points'
+    maximum; the count must be that of ``np.unique`` over the rows of the cells."""
+    from dynslam_jax.clouds import _n_voxels
+
+    rng = np.random.default_rng(3)
+    for n, voxel in ((1, 0.1), (2000, 0.05), (2000, 0.7), (5000, 3.0)):
+        pts = rng.uniform(0, 1, (n, 3)) * np.array([30.0, 8.0, 2.5])
+        shifted = pts - pts.min(axis=0)
+        want = len(np.unique(np.floor(shifted / voxel).astype(np.int64), axis=0))
+        assert _n_voxels(shifted, voxel) == want
+        assert _n_voxels(shifted, voxel, shifted.max(axis=0)) == want
+
+
 @pytest.fixture(scope="module")
 def scene3d():
     return box_scene_3d(n_scans=8, sensor_speed_mps=1.0)
