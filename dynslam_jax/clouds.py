@@ -205,6 +205,17 @@ def ring_layout(clouds: list[np.ndarray], rings: list[np.ndarray] | None = None)
     return RingLayout(table, int(max(64, -(-busiest // 8) * 8)))
 
 
+def _dot3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.sum(a * b, axis=-1)`` of (..., 3) arrays, the same sum in the same order (numpy sums a
+    short axis left to right), written out: a reduction over an axis of 3 costs ~10x the products."""
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
+
+
+def _norm3(a: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(a, axis=-1)`` of a (..., 3) array (see :func:`_dot3`)."""
+    return np.sqrt(_dot3(a, a))
+
+
 def _rows_of(points: np.ndarray, table: np.ndarray) -> np.ndarray:
     """Nearest ring of each point (n,) by elevation."""
     mid = 0.5 * (table[1:] + table[:-1])
@@ -232,7 +243,7 @@ def range_image(points: np.ndarray, layout: RingLayout, *, plane_tol_m: float = 
     pts = np.asarray(points, np.float64)
     img = np.full((H, W, 3), np.nan)
     if len(pts):
-        rng = np.linalg.norm(pts, axis=1)
+        rng = _norm3(pts)
         flat = _rows_of(pts, table) * W + _columns_of(pts, W)
         order = np.lexsort((-rng, flat))  # per cell, the nearest last: the last write wins
         img.reshape(-1, 3)[flat[order]] = pts[order]
@@ -253,7 +264,7 @@ def range_image(points: np.ndarray, layout: RingLayout, *, plane_tol_m: float = 
         return t
 
     n = np.cross(tangent(0, 1), tangent(1, 0))
-    norm = np.linalg.norm(n, axis=-1)
+    norm = _norm3(n)
     has_normal = ok & np.isfinite(norm) & (norm > 1e-9)
     n = np.where(has_normal[..., None], n / np.where(has_normal, norm, 1.0)[..., None], 0.0)
     reach = np.zeros((H, W))
@@ -266,10 +277,10 @@ def range_image(points: np.ndarray, layout: RingLayout, *, plane_tol_m: float = 
             nb = shifted(img, di, dj, np.nan)
             nb_ok = np.isfinite(nb[..., 0]) & ok
             diff = np.where(nb_ok[..., None], nb - img, 0.0)
-            reach = np.maximum(reach, np.linalg.norm(diff, axis=-1))
-            worst = np.maximum(worst, np.abs(np.sum(diff * n, axis=-1)))
+            reach = np.maximum(reach, _norm3(diff))
+            worst = np.maximum(worst, np.abs(_dot3(diff, n)))
             count += nb_ok
-    rng_img = np.where(ok, np.linalg.norm(np.where(ok[..., None], img, 0.0), axis=-1), 0.0)
+    rng_img = np.where(ok, _norm3(np.where(ok[..., None], img, 0.0)), 0.0)
     planar = has_normal & (count >= 4) & (worst <= plane_tol_m + plane_tol_per_range * rng_img)
     cells = np.zeros((H, W, 8), np.float32)
     cells[..., :3] = np.where(ok[..., None], img, 0.0)
