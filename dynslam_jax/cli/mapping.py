@@ -124,8 +124,8 @@ def stream_command(
     wait: float = typer.Option(0.0, "--wait", help="With --serve: wait up to this many seconds for Foxglove to "
                                "subscribe before the replay starts."),
     exact: bool = typer.Option(False, "--exact", help="Align each new pair of scans padded to the batch's chunk "
-                               "of 32 pairs: classify's labels bit for bit, about 15 ms more a scan (default: "
-                               "each pair alone, labels equal to classify's on 99.9 % of beams)."),
+                               "of 32 pairs: classify's labels bit for bit, about 6-9 ms more a scan (default: "
+                               "each pair alone, labels equal to classify's on 99.999 % of beams)."),
     config: Optional[Path] = typer.Option(None, "--config", "-c", help="JSON or TOML file of parameters."),
     set_: list[str] = typer.Option([], "--set", help="Parameter NAME=VALUE (repeatable; dynslam params lists them)."),
 ) -> None:

@@ -157,7 +157,7 @@ class Stream:
       source: a name for messages.
       exact: True: with scan-to-scan poses (``pose_refinement``'s default), align each new pair
         in a call padded to the batch's chunk (:data:`dynslam_jax.poses.MIN_CHUNK` pairs), so
-        that poses and labels are the batch's bit for bit, at about 15 ms more a scan on 2 cores;
+        that poses and labels are the batch's bit for bit, at about 6-9 ms more a scan on 2 cores;
         False (the default): one pair a call, for latency: the same arithmetic rounded differently,
         increments within 2 mm of the batch's and labels equal on 99.999 % of the beams
         of three real logs, not all (measured in docs/streaming.md).
