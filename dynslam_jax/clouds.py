@@ -23,7 +23,7 @@ __all__ = ["voxel_centroids", "voxel_medoids", "downsample_to", "scan_points", "
            "level_points"]
 
 
-def _columns(reduce, points: np.ndarray) -> np.ndarray:
+def _per_column(reduce, points: np.ndarray) -> np.ndarray:
     """``reduce(points, axis=0)`` of an (n, k) array, one column at a time: the same values, ~10x
     faster (numpy reduces an (n, 3) array over its long axis at 0.8 ms for 14,400 points, a
     column at 0.03 ms)."""
@@ -33,14 +33,13 @@ def _columns(reduce, points: np.ndarray) -> np.ndarray:
 def _voxel_keys(points: np.ndarray, voxel_m: float, *, shifted: bool = False, top: np.ndarray | None = None
                 ) -> np.ndarray:
     """(n,) int64 voxel index of each point (one integer: 1D unique is ~10x faster than rows);
-    ``shifted``: the points' minimum is already 0; ``top``: their maximum (3,) where known.
-    (The grid's extent is floor(top / voxel) + 1, the largest cell index: division by a positive
-    number and floor are monotonic.)"""
+    ``shifted``: the points' minimum is already 0; ``top``: the shifted points' maximum (3,)
+    where known. (The grid's extent is floor(top / voxel) + 1, the largest cell index: division
+    by a positive number and floor are monotonic.)"""
     if not shifted:
-        points = points - _columns(np.min, points)
-        top = None
+        points = points - _per_column(np.min, points)
     if top is None:
-        top = _columns(np.max, points)
+        top = _per_column(np.max, points)
     cell = np.floor(points / voxel_m).astype(np.int64)
     dims = np.floor(np.asarray(top) / voxel_m).astype(np.int64) + 1
     return cell[:, 0] + dims[0] * (cell[:, 1] + dims[1] * cell[:, 2])
@@ -91,10 +90,10 @@ def downsample_to(points: np.ndarray, n: int, rng: np.random.Generator, *, medoi
     points = np.asarray(points, np.float64)
     if len(points) <= n:
         return points[rng.permutation(len(points))]
-    low = _columns(np.min, points)
-    extent = float(np.max(_columns(np.max, points) - low))
+    low = _per_column(np.min, points)
+    extent = float(np.max(_per_column(np.max, points) - low))
     shifted = points - low
-    top = _columns(np.max, shifted)
+    top = _per_column(np.max, shifted)
     # Bisect (in log space) between a grid so fine that (almost) every point has its own voxel
     # and one voxel; the finest grid has at most 1e6 cells a side, so the keys fit in int64.
     # A surface of side E holds about (E / v)^2 voxels of side v: n voxels at v ~ E / sqrt(n),

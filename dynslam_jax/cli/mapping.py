@@ -147,7 +147,7 @@ def stream_command(
 
     Each scan is labelled as soon as its window is complete: with centred windows (the default)
     t/2 scans after it, with [cyan]--set window_placement=past[/cyan] at once. The labels are
-    those of [cyan]dynslam classify[/cyan] with the same parameters on all but about 1 beam in 1,300
+    those of [cyan]dynslam classify[/cyan] with the same parameters on all but about 1 beam in 100,000
     (each new pair of scans is aligned alone, which rounds differently; [cyan]--exact[/cyan]: bit
     for bit, slower). The MCAP holds /scan,
     [cyan]/scan/static[/cyan], [cyan]/scan/dynamic[/cyan] (sensor_msgs/LaserScan, the other beams

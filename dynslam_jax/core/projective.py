@@ -211,10 +211,12 @@ def _match_rows(qc, q_valid, ranges, valid, angles, edge_max_m, occlusion_margin
             # and the rounding decided vertex or line: the alignment's inliers then changed with
             # a pose moved by 1e-6 m (a third of a pair's points), and a pair aligned in a call
             # of 1 and of 32 pairs ended up to 9 mm apart.
+            # (Clamped at 0 the foot px + 0 * ex is px already; only its distance is taken from
+            # the endpoint, so that XLA's contraction of the two formulas cannot tell them apart.)
             lo, hi = t <= 0.0, t >= 1.0
             u = jnp.clip(t, 0.0, 1.0)
-            sx = jnp.where(lo, px, jnp.where(hi, cx, px + u * ex))
-            sy = jnp.where(lo, py, jnp.where(hi, cy, py + u * ey))
+            sx = jnp.where(hi, cx, px + u * ex)
+            sy = jnp.where(hi, cy, py + u * ey)
             d2 = jnp.where(seg_ok, jnp.where(lo, pd2, jnp.where(hi, d2_vertex, (qx - sx) ** 2 + (qy - sy) ** 2)),
                            jnp.inf)
             take = d2 < best
