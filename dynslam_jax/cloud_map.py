@@ -9,9 +9,9 @@ from functools import partial
 from typing import Callable
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
+from . import executables
 from .classifier import label_map, map_options
 from .config import NumericParams, Params
 from .core.range_image import cloud_map_matches
@@ -51,12 +51,12 @@ def cloud_map_pass(log: CloudLog, labels: np.ndarray, params: Params, *, chunk: 
     S, M = comp.shape
     chunk = max(1, min(chunk, S))
     slots = min(S, chunk * M) if M else 1
-    elev = jnp.asarray(log.images.elevations_rad, jnp.float32)
+    elev = np.asarray(log.images.elevations_rad, np.float32)
     reach = np.float32(params.map_reach_m)
     num, opts = params.numeric(), map_options(params)
     search = opts.pop("search_beams")
     motion = (labels == 1).astype(np.float32)
-    keys = jax.random.split(jax.random.PRNGKey(seed + 2), S)
+    keys = executables.window_keys(seed + 2, S)
     out = np.full((S, players.shape[1]), -1, np.int8)
     eye = np.eye(4)
     for start in range(0, S, chunk):

@@ -25,7 +25,7 @@ import sys
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
-__all__ = ["use", "using", "directory", "call", "source_digest"]
+__all__ = ["use", "using", "directory", "call", "source_digest", "host_fingerprint", "window_keys"]
 
 _STATE: dict[str, Any] = {"dir": None}
 _LOADED: dict[str, Callable] = {}  # key -> executable, this process
@@ -72,9 +72,10 @@ _CONFIG = ("jax_enable_x64", "jax_default_matmul_precision", "jax_default_prng_i
 
 
 @functools.lru_cache(maxsize=1)
-def _host() -> str:
+def host_fingerprint() -> str:
     """The machine and its CPU's features: XLA's CPU code is compiled for the host's, so a cache
-    directory shared by other machines keeps an entry per kind."""
+    directory shared by other machines keeps an entry per kind (and the same program's rounding
+    may differ between kinds)."""
     import platform
 
     flags = ""
@@ -103,7 +104,7 @@ def _environment() -> str:
     devices = jax.local_devices()
     return "\n".join([
         source_digest(), jax.__version__, jaxlib.__version__, devices[0].client.platform_version,
-        str([d.device_kind for d in devices]), os.environ.get("XLA_FLAGS", ""), sys.version.split()[0], _host(),
+        str([d.device_kind for d in devices]), os.environ.get("XLA_FLAGS", ""), sys.version.split()[0], host_fingerprint(),
         *(f"{name}={getattr(jax.config, name, None)}" for name in _CONFIG),
     ])
 
@@ -120,13 +121,20 @@ def _key(fn: Callable, args: tuple, static: dict) -> str:
 @functools.lru_cache(maxsize=1)
 def _set_up_lapack() -> None:
     """LAPACK's kernels (jnp.linalg.solve in the alignments) are set up when a program using them
-    is first lowered; an executable loaded before that crashes the process when it runs.
-    Lowering one 3 x 3 solve sets them up (a few milliseconds), once per process."""
+    is first lowered; an executable loaded before that crashes the process when it runs. JAX's
+    own loader of exported programs sets them up directly (``linalg.initialize_lapack``), and so
+    does this, once per process; where a JAX version lacks it, lowering one 3 x 3 solve does the
+    same (the first lowering of a process: 0.3-0.4 s of a second CLI run)."""
     import jax
     import jax.numpy as jnp
     import numpy as np
 
-    jax.jit(jnp.linalg.solve).lower(np.eye(3, dtype=np.float32), np.ones(3, np.float32))
+    try:
+        from jax._src.lax import linalg
+
+        linalg.initialize_lapack()
+    except (ImportError, AttributeError):
+        jax.jit(jnp.linalg.solve).lower(np.eye(3, dtype=np.float32), np.ones(3, np.float32))
 
 
 def _load(path: Path):
@@ -208,3 +216,24 @@ def call(fn: Callable, *args, **static):
                 _store(path, blob)
         _LOADED[key] = exe
     return exe(*args)
+
+
+@functools.lru_cache(maxsize=None)
+def _split_keys():
+    """The jitted split (made on first use: this module does not import JAX)."""
+    import jax
+
+    def window_keys(seed, *, n):
+        return jax.random.split(jax.random.PRNGKey(seed), n)
+
+    return jax.jit(window_keys, static_argnames=("n",))
+
+
+def window_keys(seed: int, n: int):
+    """(n, 2) uint32 numpy ``jax.random.split(jax.random.PRNGKey(seed), n)``: the PRNG key of each
+    of n windows, as one compiled program through this cache. (Made eagerly, the seed, the split
+    and each chunk's slice are programs that every process traces and lowers anew: a tenth of a
+    second of a second CLI run.)"""
+    import numpy as np
+
+    return np.asarray(call(_split_keys(), np.int32(seed), n=n))

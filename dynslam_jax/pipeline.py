@@ -7,7 +7,6 @@ from functools import partial
 from typing import Callable, NamedTuple
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
@@ -105,7 +104,7 @@ def map_pass(log: LaserLog, labels: np.ndarray, params: Params, *, mesh=None, ch
     turn = turn_per_scan(log.laser_poses)
     ref = np.arange(log.n_scans)
     chunk = chunk or _chunk_size(len(ref), chunk_for(log.n_beams, params, devices=_mesh_size(mesh)), _mesh_size(mesh))
-    angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
+    angles = np.asarray(log.beam_angles_rad, np.float32)
     reach = np.float32(map_reach(log, params))
     num, opts = params.numeric(), map_options(params)
 
@@ -219,7 +218,7 @@ def refine_cloud_poses(log: CloudLog, params: Params, *, chunk: int = 64) -> np.
     if log.images is None or log.n_scans < 2:
         return log.poses
     cells = log.images.cells
-    elev = jnp.asarray(log.images.elevations_rad, jnp.float32)
+    elev = np.asarray(log.images.elevations_rad, np.float32)
     players, valid = log.players()
     inc = np.linalg.inv(log.poses[:-1]) @ log.poses[1:]  # (S-1): frame k -> frame k-1
     out = np.empty_like(inc)
@@ -371,13 +370,13 @@ def check_log(log: LaserLog, params: Params, *, sweep: bool = False) -> None:
 def _run_chunks(n: int, chunk: int, seed: int, run: Callable, progress) -> tuple[np.ndarray, ...]:
     """Run ``run(start, stop, keys)`` over windows in chunks of ``chunk`` (keys padded to the
     chunk) and concatenate the first ``stop - start`` rows of each output."""
-    keys = jax.random.split(jax.random.PRNGKey(seed), n)
+    keys = executables.window_keys(seed, n)
     outs = []
     for start in range(0, n, chunk):
         stop = min(start + chunk, n)
         k = keys[start:stop]
         if stop - start < chunk:
-            k = jnp.concatenate([k, jnp.zeros((chunk - (stop - start),) + k.shape[1:], k.dtype)])
+            k = np.concatenate([k, np.zeros((chunk - (stop - start),) + k.shape[1:], k.dtype)])
         res = run(start, stop, k)
         outs.append(tuple(np.asarray(a)[: stop - start] for a in res))
         if progress is not None:
@@ -391,7 +390,7 @@ def _prepare(log: LaserLog, params: Params):
     check_log(log, params)
     ref, nbr, mesh, _, chunk = _plan(log.n_scans, log.n_beams, params, log.source)
     log = prepare_log(log, params)
-    angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
+    angles = np.asarray(log.beam_angles_rad, np.float32)
     return log, ref, nbr, mesh, chunk, angles, params.numeric(), static_options(params)
 
 
@@ -520,7 +519,7 @@ def classify_log_sweep(
     n_pad = -(-n_grid // g) * g
     padded = [np.concatenate([f, np.repeat(f[-1:], n_pad - n_grid)]) for f in fields]
     grid_chunks = [NumericParams(*(f[s:s + g] for f in padded)) for s in range(0, n_pad, g)]
-    angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
+    angles = np.asarray(log.beam_angles_rad, np.float32)
     static = static_options(params)
 
     def run(start, stop, keys):
@@ -584,7 +583,7 @@ def classify_cloud_log(
             batch, slab = gather_cloud_windows(log.points_m, log.valid, log.poses, cells, log.n_players,
                                                ref[start:stop], nbr[start:stop], pad_to=chunk,
                                                slab_scans=min(chunk + params.window + 1, log.n_scans))
-            elev = jnp.asarray(log.images.elevations_rad, jnp.float32)
+            elev = np.asarray(log.images.elevations_rad, np.float32)
             return classify_cloud_windows(_place(batch, mesh), slab, elev, num, _place(keys, mesh),
                                           columns=cells.shape[2], **static)
         batch = gather_point_windows(log.points_m, log.valid, log.poses, log.n_players, ref[start:stop],

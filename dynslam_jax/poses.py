@@ -117,7 +117,7 @@ def align_pairs(log: LaserLog, first: np.ndarray, second: np.ndarray, init: np.n
     first, second = np.asarray(first, np.int64), np.asarray(second, np.int64)
     if len(first) == 0:
         return np.zeros((0, 3)), np.zeros(0)
-    angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
+    angles = np.asarray(log.beam_angles_rad, np.float32)
     chunk = PAIR_CHUNK  # one shape, one compilation
     f32 = np.float32
     poses, shares = [], []
@@ -146,7 +146,7 @@ def align_consecutive(log: LaserLog, params, *, gap: int = 1, first: np.ndarray 
     if len(first) == 0:
         return np.zeros((0, 3)), np.zeros((0, 3))
     odo = relative_poses(log.laser_poses, first, (first + gap)[:, None])[:, 0]
-    angles = jnp.asarray(log.beam_angles_rad, jnp.float32)
+    angles = np.asarray(log.beam_angles_rad, np.float32)
     out = []
     f32 = np.float32
     for start in range(0, len(first), chunk):

@@ -91,7 +91,8 @@ _SECOND = textwrap.dedent("""
     sizes = [f._cache_size() for f in (classify_windows, _align_batch)]
     np.savez(sys.argv[2], labels=res.labels, sizes=np.array(sizes), traced=len(traced))
 """)
-# Two of the classifier's programs (the scan-to-scan alignment, the windows), quick to compile (tests/quick.py).
+# Two of the classifier's programs (the scan-to-scan alignment, the windows) and the windows' keys, quick to
+# compile (tests/quick.py).
 
 
 def test_a_second_process_classifies_without_tracing_the_programs_and_gives_the_same_labels(tmp_path):
@@ -113,10 +114,11 @@ def test_a_second_process_classifies_without_tracing_the_programs_and_gives_the_
         assert proc.returncode == 0, proc.stderr[-3000:]
         runs.append(np.load(out))
     assert any((tmp_path / "jax").iterdir())
-    assert len(_entries(exe)) == 2 and len(_entries(other)) == 2  # the windows, the alignment
+    assert len(_entries(exe)) == 3 and len(_entries(other)) == 3  # the windows, the alignment, the windows' keys
     plain, first, *rest = runs
     assert first["sizes"].sum() == 0  # (the cache's calls bypass jit's own table)
-    assert rest[1]["traced"] < first["traced"] and rest[2]["traced"] < first["traced"]  # not traced again
+    assert first["traced"] > 0
+    assert rest[1]["traced"] == 0 and rest[2]["traced"] == 0  # nothing traced again, not even an eager op
     for run in (first, *rest):  # (the loading processes crashed on entries of JAX's executables)
         np.testing.assert_array_equal(run["labels"], plain["labels"])
 
@@ -152,7 +154,7 @@ def test_the_cli_keeps_executables_beside_the_compilation_cache_and_not_with_no_
     runner = CliRunner()
     r = runner.invoke(app, ["classify", str(log), "-o", str(tmp_path / "a.npz"), "-q", *QUICK_FLAGS])
     assert r.exit_code == 0, r.output
-    assert len(_entries(tmp_path / "cache" / "executables")) == 2
+    assert len(_entries(tmp_path / "cache" / "executables")) == 3  # the windows, the alignment, the keys
     assert executables.directory() is None  # the command's setting ended with it
     monkeypatch.setenv("DYNSLAM_CACHE_DIR", str(tmp_path / "other"))
     r = runner.invoke(app, ["--no-cache", "classify", str(log), "-o", str(tmp_path / "b.npz"), "-q", *QUICK_FLAGS])

@@ -185,7 +185,7 @@ class Stream:
         self.n_beams = len(angles)
         self.window = t = params.window
         self.back = window_back(t, params.window_placement)
-        self._angles32 = jnp.asarray(angles, jnp.float32)
+        self._angles32 = np.asarray(angles, np.float32)
         self._num = params.numeric()
         self._static = classifier.static_options(params)
         self._key = jax.random.PRNGKey(seed)
