@@ -6,6 +6,12 @@ best of the repeats for the help, every run listed for classify (it is a sequenc
 labels of every run are compared with the first (they must be the same bits).
 
     PYTHONPATH=. DYNSLAM_DATA=../shared/data python experiments/bench_startup.py [--repeats 3]
+        [--against ../other-checkout --pairs 6]
+
+``--against`` names another checkout of the package (e.g. ``git worktree add ../before HEAD~1``):
+after the table, second runs (each version's cache filled by one run first) of it and of this
+tree alternate ``--pairs`` times, so that a change is measured against the code before it in one
+run, under the same load (a shared machine's load moves a second run by a second or more).
 
 Writes experiments/results/bench_startup.md.
 """
@@ -44,6 +50,8 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--log", default=str(Path(os.environ.get("DYNSLAM_DATA", ROOT.parent / "shared" / "data"))
                                          / "robotdata1.log"))
+    ap.add_argument("--against", default=None, help="another checkout to compare second runs with")
+    ap.add_argument("--pairs", type=int, default=6)
     args = ap.parse_args()
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
     env.pop("DYNSLAM_NO_CACHE", None)
@@ -72,6 +80,8 @@ def main() -> None:
             size = sum(p.stat().st_size for p in cache.rglob("*") if p.is_file()) / 2**20 if cache.exists() else 0.0
             rows.append(f"| `dynslam classify {Path(args.log).name}`, {label}: runs 1 / 2 / 3 | "
                         + " / ".join(f"{t:.2f}" for t in times) + f" s (cache {size:.1f} MiB) |")
+        if args.against:
+            rows += _against(Path(args.against).resolve(), args, env, work)
     finally:
         shutil.rmtree(work, ignore_errors=True)
     text = "\n".join(["| command | wall |", "| --- | --- |", *rows,
@@ -79,6 +89,27 @@ def main() -> None:
     print(text)
     RESULTS.write_text("# bench_startup\n\n`PYTHONPATH=. python experiments/bench_startup.py`\n\n" + text + "\n\n"
                        + provenance() + "\n")
+
+
+def _against(other: Path, args, env: dict, work: Path) -> list[str]:
+    """Rows of second runs of ``other``'s package and this tree's, alternating (module docstring);
+    the labels of both must be the same bits."""
+    trees = {"this tree": ROOT, f"`{other.name}`": other}
+    envs = {k: dict(env, PYTHONPATH=os.pathsep.join([str(t), os.environ.get("PYTHONPATH", "")]),
+                    DYNSLAM_CACHE_DIR=str(work / f"against-{i}")) for i, (k, t) in enumerate(trees.items())}
+    times = {k: [] for k in trees}
+    labels = {}
+    for k in range(args.pairs + 1):
+        for name in trees:
+            out = work / f"against-{name[:4]}.npz"
+            t = _wall(DYNSLAM + ["classify", args.log, "-o", str(out), "-q"], envs[name])
+            if k:  # the first run of each fills its cache
+                times[name].append(t)
+            labels[name] = np.load(out)["labels"]
+    a, b = labels.values()
+    assert np.array_equal(a, b), "the two checkouts' labels differ"
+    return [f"| second runs of {name}, alternating ({args.pairs} each): median {np.median(ts):.2f} s | "
+            + " / ".join(f"{t:.2f}" for t in ts) + " s |" for name, ts in times.items()]
 
 
 if __name__ == "__main__":
