@@ -33,4 +33,15 @@ def provenance() -> str:
     except ImportError:  # pragma: no cover - jax is a dependency
         backend = "no JAX"
     return (f"Measured at commit {commit}{dirty} on {datetime.date.today().isoformat()}, {platform.system()} "
-            f"{platform.machine()}, {os.cpu_count()} cores, {backend}.")
+            f"{platform.machine()} ({cpu_model()}), {os.cpu_count()} cores, {backend}.")
+
+
+def cpu_model() -> str:
+    """The CPU's model name ('AMD EPYC', 'Intel(R) Xeon(R) ...'): XLA compiles for it, and a
+    shared machine of this project has been either."""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            line = next((x for x in fh if x.startswith("model name")), "")
+    except OSError:
+        line = ""
+    return line.split(":", 1)[1].strip() if ":" in line else platform.processor() or "unknown CPU"
