@@ -150,7 +150,7 @@ def rules_table(args, params: Params, rng) -> str:
              "long-horizon companion) pair whose ray sees through the beam's place on the true geometry, the share "
              "that the map evidence finds " + ", ".join(RULE_PARTS) + ".", "",
              "| family | seed | missed (sample) | no keyframe sees through | true-through pairs | "
-             + " | ".join(RULE_PARTS) + " |", "|---" * (4 + len(RULE_PARTS)) + "|"]
+             + " | ".join(RULE_PARTS) + " |", "|---" * (5 + len(RULE_PARTS)) + "|"]
     for family in args.families.split(","):
         for seed in (int(s) for s in args.seeds.split(",")):
             scene, world, movers = recorded_scene(family, seed)
