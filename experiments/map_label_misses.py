@@ -56,53 +56,50 @@ def recorded_scene(family: str, seed: int):
     return scene, world, movers
 
 
-def throughs(scene, world, movers, ks: np.ndarray, bs: np.ndarray, params: Params) -> np.ndarray:
-    """(len(ks),) how many scans of the log see through endpoint (ks[i], bs[i]) on the true geometry."""
+def _true_endpoints(scene, ks: np.ndarray, bs: np.ndarray) -> np.ndarray:
+    """(len(ks), 2) the endpoints (ks[i], bs[i]) in the world, on the true poses."""
     log = scene.log
     pose = scene.true_poses[ks]
     ang = pose[:, 2] + log.beam_angles_rad[bs]
-    pts = pose[:, :2] + log.ranges_m[ks, bs][:, None] * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    return pose[:, :2] + log.ranges_m[ks, bs][:, None] * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+
+
+def _seen_through_by(scene, world, movers, pts: np.ndarray, ks: np.ndarray, j: int, params: Params) -> np.ndarray:
+    """(len(pts),) bool: scan j's true ray at each endpoint pts[i] (of scan ks[i]) reaches more than
+    mu past it, where it lies in scan j's field of view and reach and j is more than GAP scans away."""
+    log = scene.log
     lo, hi = log.beam_angles_rad[0], log.beam_angles_rad[-1]
-    span = (float(log.stamps.min()), float(log.stamps.max()))
-    count = np.zeros(len(ks), np.int64)
-    for j in range(0, log.n_scans, 2):
-        q = scene.true_poses[j]
-        d = pts - q[:2]
-        rho = np.hypot(d[:, 0], d[:, 1])
-        bearing = (np.arctan2(d[:, 1], d[:, 0]) - q[2] + np.pi) % (2 * np.pi) - np.pi
-        ok = (bearing >= lo) & (bearing <= hi) & (rho < params.map_reach_m) & (np.abs(ks - j) > GAP)
-        if not ok.any():
-            continue
+    q = scene.true_poses[j]
+    d = pts - q[:2]
+    rho = np.hypot(d[:, 0], d[:, 1])
+    bearing = (np.arctan2(d[:, 1], d[:, 0]) - q[2] + np.pi) % (2 * np.pi) - np.pi
+    ok = (bearing >= lo) & (bearing <= hi) & (rho < params.map_reach_m) & (np.abs(ks - j) > GAP)
+    out = np.zeros(len(pts), bool)
+    if ok.any():
         dist = cast_scene(world, movers, q[None], np.array([log.stamps[j]]), bearing[ok], max_range_m=60.0,
-                          log_span_s=span)[0][0]
+                          log_span_s=(float(log.stamps.min()), float(log.stamps.max())))[0][0]
         mu = params.map_through * (params.map_delta0_m + params.map_delta_per_range * rho[ok])
-        count[np.nonzero(ok)[0]] += dist > rho[ok] + mu
-    return count
+        out[np.nonzero(ok)[0]] = dist > rho[ok] + mu
+    return out
+
+
+def throughs(scene, world, movers, ks: np.ndarray, bs: np.ndarray, params: Params, scans=None) -> np.ndarray:
+    """(len(ks),) how many of ``scans`` (default every second scan of the log) see through endpoint
+    (ks[i], bs[i]) on the true geometry."""
+    pts = _true_endpoints(scene, ks, bs)
+    scans = range(0, scene.log.n_scans, 2) if scans is None else scans
+    return sum((_seen_through_by(scene, world, movers, pts, ks, j, params).astype(np.int64) for j in scans),
+               np.zeros(len(ks), np.int64))
 
 
 def through_pairs(scene, world, movers, ks, bs, js, params: Params) -> np.ndarray:
     """(len(ks),) bool: scan js[i] sees through endpoint (ks[i], bs[i]) on the true geometry (the
     margin of :func:`throughs`)."""
-    log = scene.log
-    pose = scene.true_poses[ks]
-    ang = pose[:, 2] + log.beam_angles_rad[bs]
-    pts = pose[:, :2] + log.ranges_m[ks, bs][:, None] * np.stack([np.cos(ang), np.sin(ang)], axis=1)
-    lo, hi = log.beam_angles_rad[0], log.beam_angles_rad[-1]
-    span = (float(log.stamps.min()), float(log.stamps.max()))
+    pts = _true_endpoints(scene, ks, bs)
     out = np.zeros(len(ks), bool)
     for j in np.unique(js):
         sel = np.nonzero(js == j)[0]
-        q = scene.true_poses[j]
-        d = pts[sel] - q[:2]
-        rho = np.hypot(d[:, 0], d[:, 1])
-        bearing = (np.arctan2(d[:, 1], d[:, 0]) - q[2] + np.pi) % (2 * np.pi) - np.pi
-        ok = (bearing >= lo) & (bearing <= hi) & (rho < params.map_reach_m) & (np.abs(ks[sel] - j) > GAP)
-        if not ok.any():
-            continue
-        dist = cast_scene(world, movers, q[None], np.array([log.stamps[j]]), bearing[ok], max_range_m=60.0,
-                          log_span_s=span)[0][0]
-        mu = params.map_through * (params.map_delta0_m + params.map_delta_per_range * rho[ok])
-        out[sel[ok]] = dist > rho[ok] + mu
+        out[sel] = _seen_through_by(scene, world, movers, pts[sel], ks[sel], j, params)
     return out
 
 
@@ -162,9 +159,7 @@ def rules_table(args, params: Params, rng) -> str:
             if not len(ks):
                 continue
             parts = rule_parts(scene, res, ks, bs, params)
-            seen = np.zeros(len(ks), np.int64)
-            for j in parts["keyframes"]:
-                seen += through_pairs(scene, world, movers, ks, bs, np.full(len(ks), j), params)
+            seen = throughs(scene, world, movers, ks, bs, params, scans=parts["keyframes"])
             true = np.zeros(parts["scans"].shape, bool)
             for a in range(true.shape[1]):
                 js = parts["scans"][:, a]
